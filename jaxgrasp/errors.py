@@ -1,0 +1,13 @@
+"""Error types for user mistakes: each carries one message that names the field and the fix."""
+
+
+class JaxgraspError(ValueError):
+    """A user-facing error (bad input); the CLI prints its message and exits with code 2."""
+
+
+class RobotError(JaxgraspError):
+    """An unknown robot name, a missing or malformed robot file."""
+
+
+class SceneError(JaxgraspError):
+    """A scene file with a missing, malformed or inconsistent field."""
