@@ -1,0 +1,31 @@
+# Developer entry points; `make venv` is quick when .venv is up to date with pyproject.toml.
+PYTHON := .venv/bin/python
+VENV := .venv/.installed
+
+.PHONY: venv demo test lint bench clean
+
+venv: $(VENV)
+
+$(VENV): pyproject.toml
+	test -x $(PYTHON) || python3 -m venv .venv
+	$(PYTHON) -m pip install -q --upgrade pip
+	$(PYTHON) -m pip install -q -e '.[dev]'
+	scripts/setup_render.sh || true
+	touch $@
+
+demo: $(VENV)
+	MUJOCO_GL=egl .venv/bin/jaxgrasp plan assets/scenes/ur5_pick_place.toml --out out/ur5_pick_place
+
+test: $(VENV)
+	$(PYTHON) -m pytest -q
+
+lint: $(VENV)
+	.venv/bin/ruff check .
+	.venv/bin/ruff format --check .
+
+bench: $(VENV)
+	$(PYTHON) benchmarks/bench_kinematics.py
+
+clean:
+	rm -rf out build dist .pytest_cache .ruff_cache *.egg-info
+	find . -path ./.venv -prune -o -name __pycache__ -type d -exec rm -rf {} +
