@@ -1,0 +1,162 @@
+"""The generic N-level solver: each level minimises its objective with the levels below re-solved.
+
+Levels are listed bottom first. Level k has variables x_k and objective O_k(x_k, lowers, uppers, params),
+where `lowers = (x_0, ..., x_{k-1})` are the solutions of the levels below (re-solved for every x_k that
+level k tries) and `uppers = (x_{k+1}, ..., x_{N-1})` are fixed by the levels above. `params` is any pytree
+of problem arrays (weights, targets, obstacles); it is differentiable like the upper variables.
+
+Every lower solution map x_k*(uppers, params) is a `jax.custom_jvp` whose tangent solves the implicit
+function theorem's linear system on the level's stationarity condition G_k = dF_k/dx_k = 0 (eqs. 6 and 8 of
+the paper, generalised): it is never differentiated through its iterations. Forward-mode derivatives of the
+top objective are therefore exact, including every path (e.g. x_top -> x_bottom directly, which eq. 8 omits).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .newton import LowerReport, NewtonOptions, NewtonStats, Status, newton_minimize
+from .strategies import BandedHessian, DenseHessian, Objective
+
+
+@dataclasses.dataclass(frozen=True)
+class Level:
+    """One level: its objective, how its Newton system is built, and its loop options.
+
+    `uses_lower=False` declares that the objective does not read the lower solutions; the level is then
+    solved without re-solving the levels below at every trial point (they are solved once at its optimum).
+    """
+
+    objective: Objective
+    hessian: DenseHessian | BandedHessian = DenseHessian()
+    options: NewtonOptions = NewtonOptions()
+    uses_lower: bool = True
+    name: str = ""
+
+
+class Solution(NamedTuple):
+    """Result of a multilevel solve: every level's variables (bottom first) and the top loop's statistics."""
+
+    xs: tuple[Any, ...]
+    stats: NewtonStats
+    lower_ok: jax.Array  # bool: every lower level converged at the returned point
+
+
+def _float0_like(tree):
+    def zero(x):
+        x = jnp.asarray(x)
+        if jnp.issubdtype(x.dtype, jnp.inexact):
+            return jnp.zeros_like(x)
+        return np.zeros(x.shape, dtype=jax.dtypes.float0)
+
+    return jax.tree.map(zero, tree)
+
+
+@dataclasses.dataclass(frozen=True)
+class MultilevelProblem:
+    """A stack of levels, bottom first. Hashable: the structure is static, the values are arguments."""
+
+    levels: tuple[Level, ...]
+
+    @property
+    def num_levels(self) -> int:
+        return len(self.levels)
+
+    # -- solution maps --------------------------------------------------------------------------------
+    def solve_below(self, k: int, x_k, lowers_warm, uppers, params, tols):
+        """Re-solve levels 0..k-1 for fixed x_k and uppers. Returns (lowers, report)."""
+        if k == 0:
+            return (), LowerReport(jnp.bool_(True), jnp.int32(0))
+        x, lows, stats = self._level_map(k - 1)(lowers_warm[-1], lowers_warm[:-1], (x_k, *uppers), params, tols)
+        ok = (stats.status == Status.CONVERGED)
+        return (*lows, x), LowerReport(ok, stats.iterations + stats.lower_iterations)
+
+    def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols):
+        """Minimise level k from x0 (lower levels re-solved). Returns (x_k, lowers, stats)."""
+        level = self.levels[k]
+        below = self._below_fn(k, tols) if (k > 0 and level.uses_lower) else None
+
+        def value_fn(x, lowers):
+            if below is None:
+                return level.objective(x, lowers, uppers, params), lowers, LowerReport(jnp.bool_(True), jnp.int32(0))
+            lows, report = self.solve_below(k, x, lowers, uppers, params, tols)
+            return level.objective(x, lows, uppers, params), lows, report
+
+        def system_fn(x, lowers):
+            return level.hessian.newton_system(level.objective, _bind(below, uppers, params), x, lowers, uppers, params)
+
+        x, lowers, stats = newton_minimize(value_fn, system_fn, x0, lowers_warm, tols[k], level.options)
+        if k > 0 and not level.uses_lower:
+            lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
+            status = jnp.where((stats.status == Status.CONVERGED) & ~report.ok, Status.LOWER_NOT_CONVERGED, stats.status)
+            stats = stats._replace(status=status.astype(jnp.int32), lower_iterations=stats.lower_iterations + report.iterations)
+        return x, lowers, stats
+
+    def _below_fn(self, k: int, tols):
+        def below(x_k, lowers_warm, uppers, params):
+            return self.solve_below(k, x_k, lowers_warm, uppers, params, tols)[0]
+
+        return below
+
+    @functools.cache  # noqa: B019 (the problem is a frozen, hashable structure)
+    def _level_map(self, k: int):
+        """x_k*(uppers, params) with lowers, as a custom_jvp (implicit differentiation)."""
+        level = self.levels[k]
+
+        @jax.custom_jvp
+        def level_map(x0, lowers_warm, uppers, params, tols):
+            return self.solve_level(k, x0, lowers_warm, uppers, params, tols)
+
+        @level_map.defjvp
+        def level_map_jvp(primals, tangents):
+            x0, lowers_warm, uppers, params, tols = primals
+            _, _, d_uppers, d_params, _ = tangents
+            x, lowers, stats = level_map(x0, lowers_warm, uppers, params, tols)
+            below = self._below_fn(k, tols) if (k > 0 and level.uses_lower) else None
+            dx = level.hessian.implicit_tangent(level.objective, below, x, lowers, uppers, params, d_uppers, d_params)
+            if k > 0:
+                below_all = self._below_fn(k, tols)
+                _, d_lowers = jax.jvp(
+                    lambda xk, up, pa: below_all(xk, lowers, up, pa), (x, uppers, params), (dx, d_uppers, d_params)
+                )
+            else:
+                d_lowers = ()
+            return (x, lowers, stats), (dx, d_lowers, _float0_like(stats))
+
+        return level_map
+
+    # -- top level ------------------------------------------------------------------------------------
+    def solve(self, x_top0, lowers_warm, params, tols) -> Solution:
+        """Solve the whole stack from an initial top-level guess and warm starts for the levels below.
+
+        `tols` holds one gradient-norm tolerance per level (bottom first). Pure and jittable; `jax.vmap`
+        over `x_top0` (and `lowers_warm`) gives a multi-start solve.
+        """
+        k = self.num_levels - 1
+        x, lowers, stats = self.solve_level(k, x_top0, lowers_warm, (), params, tols)
+        _, report = self.solve_below(k, x, lowers, (), params, tols)
+        return Solution((*lowers, x), stats, report.ok)
+
+    def reduced_objective(self, k: int, x_k, lowers_warm, uppers, params, tols):
+        """F_k(x_k) = O_k(x_k, lowers*(x_k), uppers, params): level k's objective with the levels below re-solved.
+
+        Differentiable (forward or reverse mode) through the implicit solution maps of the lower levels.
+        """
+        lowers, _ = self.solve_below(k, x_k, lowers_warm, uppers, params, tols)
+        return self.levels[k].objective(x_k, lowers, uppers, params)
+
+    def lower_solution(self, k: int, x_k, lowers_warm, uppers, params, tols):
+        """The lower levels' solutions for x_k (differentiable through the implicit maps)."""
+        return self.solve_below(k, x_k, lowers_warm, uppers, params, tols)[0]
+
+
+def _bind(below, uppers, params):
+    if below is None:
+        return None
+    return lambda x, lowers, _uppers, _params: below(x, lowers, uppers, params)

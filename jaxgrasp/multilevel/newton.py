@@ -1,0 +1,167 @@
+"""Newton's method with a backtracking (Armijo) line search, as one `lax.while_loop`.
+
+The loop is generic: it is given the value of the (reduced) objective, which may re-solve lower levels and
+so carries their warm start `aux`, and a Newton system that returns the gradient and a descent direction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+
+class Status(enum.IntEnum):
+    """Why a level's Newton loop stopped."""
+
+    CONVERGED = 0
+    MAX_STEPS = 1
+    LOWER_NOT_CONVERGED = 2
+    LINE_SEARCH_FAILED = 3
+    NONFINITE = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class NewtonOptions:
+    """Static loop settings of one level (changing them recompiles; tolerances are traced arguments).
+
+    - `max_steps`: Newton iterations at most (also the length of the recorded history).
+    - `max_backtracks`: step halvings per line search before giving up.
+    - `armijo`: sufficient-decrease constant c1 in f(x + t d) <= f(x) + c1 t g.d.
+    """
+
+    max_steps: int = 50
+    max_backtracks: int = 30
+    armijo: float = 1e-4
+
+
+class History(NamedTuple):
+    """Per-iteration record (entry 0 is the initial guess; unused entries are NaN / 0)."""
+
+    objective: jax.Array  # (max_steps + 1,)
+    grad_norm: jax.Array  # (max_steps + 1,)
+    step_size: jax.Array  # (max_steps + 1,)
+    lower_iterations: jax.Array  # (max_steps + 1,) int: Newton steps spent in the levels below
+
+
+class NewtonStats(NamedTuple):
+    status: jax.Array  # int Status
+    iterations: jax.Array  # int
+    grad_norm: jax.Array
+    objective: jax.Array
+    lower_iterations: jax.Array  # int: total over all lower solves of this loop
+    history: History
+
+
+class LowerReport(NamedTuple):
+    """What a value evaluation reports about the levels it re-solved."""
+
+    ok: jax.Array  # bool: every lower level converged
+    iterations: jax.Array  # int
+
+
+ValueFn = Callable[[Any, Any], tuple[jax.Array, Any, LowerReport]]
+SystemFn = Callable[[Any, Any], tuple[Any, Any]]
+
+
+def _dot(a, b):
+    return sum(jnp.vdot(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))
+
+
+def _norm(a):
+    return jnp.sqrt(_dot(a, a))
+
+
+def newton_minimize(
+    value_fn: ValueFn, system_fn: SystemFn, x0: Any, aux0: Any, tol: jax.Array, options: NewtonOptions
+) -> tuple[Any, Any, NewtonStats]:
+    """Minimise `value_fn(x, aux)[0]` from `x0`.
+
+    `value_fn(x, aux_warm) -> (f, aux, report)` evaluates the objective (re-solving lower levels from the
+    warm start `aux_warm`); `system_fn(x, aux) -> (g, d)` gives the gradient and a descent direction.
+    Stops when ||g|| <= tol. Returns the minimiser, its `aux`, and statistics with the history.
+    """
+    f0, aux0, report0 = value_fn(x0, aux0)
+    g0, d0 = system_fn(x0, aux0)
+    dtype = f0.dtype
+    size = options.max_steps + 1
+    nan = jnp.full((size,), jnp.nan, dtype)
+    history = History(
+        nan.at[0].set(f0), nan.at[0].set(_norm(g0)), nan.at[0].set(0.0), jnp.zeros(size, jnp.int32).at[0].set(report0.iterations)
+    )
+
+    class State(NamedTuple):
+        x: Any
+        aux: Any
+        f: jax.Array
+        g: Any
+        d: Any
+        it: jax.Array
+        status: jax.Array
+        lower_ok: jax.Array
+        lower_iterations: jax.Array
+        history: History
+
+    def initial_status(f, g):
+        finite = jnp.isfinite(f) & jnp.isfinite(_norm(g))
+        return jnp.where(finite, jnp.where(_norm(g) <= tol, Status.CONVERGED, -1), Status.NONFINITE)
+
+    state = State(x0, aux0, f0, g0, d0, jnp.int32(0), initial_status(f0, g0).astype(jnp.int32),
+                  report0.ok, report0.iterations.astype(jnp.int32), history)
+
+    def line_search(s: State):
+        slope = _dot(s.g, s.d)
+
+        def cond(c):
+            t, k, accepted, *_ = c
+            return (~accepted) & (k < options.max_backtracks)
+
+        def body(c):
+            t, k, _, _, _, _, iters = c
+            x_t = jax.tree.map(lambda x, d: x + t * d, s.x, s.d)
+            f_t, aux_t, report = value_fn(x_t, s.aux)
+            # Near the optimum the decrease c1 t g.d falls below rounding noise in f; tolerate that noise
+            # so that a converging Newton step is not rejected.
+            noise = 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(s.f))
+            ok = jnp.isfinite(f_t) & (f_t <= s.f + options.armijo * t * slope + noise)
+            return t * jnp.where(ok, 1.0, 0.5).astype(dtype), k + 1, ok, x_t, f_t, (aux_t, report.ok), iters + report.iterations
+
+        init = (jnp.ones((), dtype), jnp.int32(0), jnp.bool_(False), s.x, s.f, (s.aux, s.lower_ok), jnp.int32(0))
+        t, _, accepted, x_t, f_t, (aux_t, ok_t), iters = jax.lax.while_loop(cond, body, init)
+        return t, accepted, x_t, f_t, aux_t, ok_t, iters
+
+    def cond(s: State):
+        return (s.status < 0) & (s.it < options.max_steps)
+
+    def body(s: State):
+        t, accepted, x_t, f_t, aux_t, ok_t, iters = line_search(s)
+        g_t, d_t = system_fn(x_t, aux_t)
+        gnorm = _norm(g_t)
+        it = s.it + 1
+        status = jnp.where(
+            ~accepted,
+            Status.LINE_SEARCH_FAILED,
+            jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(gnorm <= tol, Status.CONVERGED, -1)),
+        ).astype(jnp.int32)
+        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(accepted, a, b), new, old)  # noqa: E731
+        h = s.history
+        history = History(
+            h.objective.at[it].set(jnp.where(accepted, f_t, s.f)),
+            h.grad_norm.at[it].set(jnp.where(accepted, gnorm, _norm(s.g))),
+            h.step_size.at[it].set(jnp.where(accepted, t, 0.0)),
+            h.lower_iterations.at[it].set(iters),
+        )
+        return State(
+            keep(x_t, s.x), keep(aux_t, s.aux), jnp.where(accepted, f_t, s.f), keep(g_t, s.g), keep(d_t, s.d),
+            it, status, jnp.where(accepted, ok_t, s.lower_ok), s.lower_iterations + iters, history,
+        )
+
+    s = jax.lax.while_loop(cond, body, state)
+    status = jnp.where(s.status < 0, Status.MAX_STEPS, s.status)
+    status = jnp.where((status == Status.CONVERGED) & ~s.lower_ok, Status.LOWER_NOT_CONVERGED, status)
+    stats = NewtonStats(status.astype(jnp.int32), s.it, _norm(s.g), s.f, s.lower_iterations, s.history)
+    return s.x, s.aux, stats

@@ -1,0 +1,107 @@
+"""How a level builds its Newton system and its implicit (sensitivity) linear solve.
+
+`DenseHessian` suits small levels (grasp parameters, keyframe configurations): it uses the paper's
+positive-definite approximation of the total Hessian, H ~ J^T (d^2 O / dz^2) J with z = (lower solutions,
+own variables) and J = dz/dx their exact sensitivities (no tensor terms), with eigenvalues clipped to stay
+positive definite. `BandedHessian` suits a trajectory level without levels below it: the caller supplies
+its Hessian as time-step blocks (exact ones for sensitivities, positive semi-definite ones for Newton).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from jax.flatten_util import ravel_pytree
+
+from .banded import BandedBlocks, banded_cholesky, banded_matvec, banded_solve
+
+Objective = Callable[..., jax.Array]  # objective(x, lowers, uppers, params) -> scalar
+SolveBelow = Callable[[Any, Any, Any, Any], Any]  # (x, lowers_warm, uppers, params) -> lowers
+
+
+def clip_eigenvalues(h: jax.Array, rel: float, abs_: float) -> tuple[jax.Array, jax.Array]:
+    """Symmetric eigen-decomposition with eigenvalues raised to at least rel*max|lambda| + abs_."""
+    h = 0.5 * (h + h.T)
+    lam, vec = jnp.linalg.eigh(h)
+    floor = rel * jnp.max(jnp.abs(lam)) + abs_
+    return jnp.maximum(lam, floor), vec
+
+
+@dataclasses.dataclass(frozen=True)
+class DenseHessian:
+    """Dense Newton system for a flat variable vector `(d,)`.
+
+    - `eig_rel`, `eig_abs`: eigenvalue floor of the approximate Hessian (regularisation where it is not
+      positive definite).
+    """
+
+    eig_rel: float = 1e-8
+    eig_abs: float = 1e-9
+
+    def newton_system(self, objective: Objective, solve_below: SolveBelow | None, x, lowers, uppers, params):
+        if solve_below is None:
+            phi = lambda v: objective(x + v, lowers, uppers, params)  # noqa: E731
+        else:
+            # Exact sensitivities of the lower solutions, one forward tangent per own variable.
+            lower_flat, unravel = ravel_pytree(lowers)
+
+            def lower_tangent(e):
+                return ravel_pytree(jax.jvp(lambda xk: solve_below(xk, lowers, uppers, params), (x,), (e,))[1])[0]
+
+            jac = jax.vmap(lower_tangent, out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
+
+            def phi(v):  # objective along the linearised lower solution map: no tensor terms
+                return objective(x + v, unravel(lower_flat + jac @ v), uppers, params)
+
+        zero = jnp.zeros_like(x)
+        g = jax.grad(phi)(zero)
+        lam, vec = clip_eigenvalues(jax.hessian(phi)(zero), self.eig_rel, self.eig_abs)
+        return g, -(vec @ ((vec.T @ g) / lam))
+
+    def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
+        """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""
+
+        def total_gradient(xk, up, pa):
+            def reduced(xk_):
+                low = lowers if solve_below is None else solve_below(xk_, lowers, up, pa)
+                return objective(xk_, low, up, pa)
+
+            return jax.grad(reduced)(xk)
+
+        hess = jax.jacfwd(total_gradient)(x, uppers, params)
+        rhs = jax.jvp(lambda up, pa: total_gradient(x, up, pa), (uppers, params), (d_uppers, d_params))[1]
+        return -jnp.linalg.solve(hess, rhs)
+
+
+@dataclasses.dataclass(frozen=True)
+class BandedHessian:
+    """Newton system for a trajectory variable `(n, D)` from time-step Hessian blocks.
+
+    `blocks(x, uppers, params, exact) -> BandedBlocks`: the exact Hessian of the objective w.r.t. x when
+    `exact` is True (used for sensitivities), a positive semi-definite one when False (used for Newton);
+    `damping` is added to the diagonal of the latter.
+    """
+
+    blocks: Callable[[jax.Array, Any, Any, bool], BandedBlocks]
+    damping: float = 1e-9
+
+    def newton_system(self, objective, solve_below, x, lowers, uppers, params):
+        assert solve_below is None, "BandedHessian is for a level with no levels below it"
+        g = jax.grad(objective)(x, lowers, uppers, params)
+        b = self.blocks(x, uppers, params, False)
+        eye = jnp.eye(x.shape[-1], dtype=x.dtype)
+        factor = banded_cholesky(b._replace(diag=b.diag + self.damping * eye))
+        return g, -banded_solve(factor, g)
+
+    def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
+        grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
+        rhs = jax.jvp(grad_x, (uppers, params), (d_uppers, d_params))[1]
+        b = self.blocks(x, uppers, params, True)
+        factor = banded_cholesky(b)
+        return -jax.lax.custom_linear_solve(
+            lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: banded_solve(factor, r), symmetric=True
+        )

@@ -1,0 +1,259 @@
+"""The `Robot` pytree: an `mjx.Model` plus the metadata the planner needs (arms, limits, sphere proxies).
+
+Everything here is analysed once in Python from the `mujoco.MjModel`; jitted code only sees the array
+fields (`jax.tree_util.register_dataclass` data fields) and the static structure (meta fields).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from ..errors import RobotError
+
+ARM_TEXT_PREFIX = "jaxgrasp:arm:"
+SPHERE_GROUP = 3
+HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
+SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
+SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
+
+
+@dataclasses.dataclass(frozen=True)
+class Arm:
+    """One arm: its hinge joints in chain order, its TCP site and gripper bodies (all static)."""
+
+    name: str
+    joint_names: tuple[str, ...]
+    qpos_indices: tuple[int, ...]
+    """Address of each arm joint in `qpos`."""
+    q_indices: tuple[int, ...]
+    """Position of each arm joint in the robot's planning configuration vector `q`."""
+    tcp_site: int
+    gripper_bodies: tuple[int, ...]
+    """Bodies of the gripper subtree: their spheres may touch the block this arm grasps."""
+    chain_bodies: tuple[int, ...]
+    """Every body whose pose depends on this arm's joints."""
+
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A robot model for planning.
+
+    The planning configuration `q` (shape `(dof,)`) stacks the arms' joints in `arms` order; every other
+    joint (fingers) is held at the `home` keyframe.
+    """
+
+    mjx_model: mjx.Model
+    qpos_home: jax.Array  # (nq,) keyframe `home`: fingers open, arms at a ready pose
+    q_min: jax.Array  # (dof,)
+    q_max: jax.Array  # (dof,)
+    sphere_local: jax.Array  # (S, 3) sphere centres in their body frames
+    sphere_radius: jax.Array  # (S,)
+    self_pairs: jax.Array  # (P, 2) int: sphere pairs checked for self-collision
+    name: str = dataclasses.field(metadata=dict(static=True))
+    arms: tuple[Arm, ...] = dataclasses.field(metadata=dict(static=True))
+    body_names: tuple[str, ...] = dataclasses.field(metadata=dict(static=True))
+    sphere_body: tuple[int, ...] = dataclasses.field(metadata=dict(static=True))
+    tree: KinematicTree = dataclasses.field(metadata=dict(static=True))
+
+    @property
+    def dof(self) -> int:
+        return sum(arm.dof for arm in self.arms)
+
+    @property
+    def arm_names(self) -> tuple[str, ...]:
+        return tuple(arm.name for arm in self.arms)
+
+    @property
+    def num_spheres(self) -> int:
+        return len(self.sphere_body)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(name for arm in self.arms for name in arm.joint_names)
+
+    def arm(self, name: str) -> Arm:
+        for arm in self.arms:
+            if arm.name == name:
+                return arm
+        raise RobotError(f"robot {self.name!r} has no arm {name!r}; its arms are {self.arm_names}")
+
+    def qpos_from_q(self, q: jax.Array) -> jax.Array:
+        """Full MuJoCo `qpos` `(*batch, nq)` from planning configurations `q` `(*batch, dof)`."""
+        idx = np.array([i for arm in self.arms for i in arm.qpos_indices])
+        home = jnp.broadcast_to(self.qpos_home.astype(q.dtype), q.shape[:-1] + self.qpos_home.shape)
+        return home.at[..., idx].set(q)
+
+    def spheres_of_bodies(self, bodies: Sequence[int]) -> np.ndarray:
+        """Indices of the spheres attached to any of `bodies`."""
+        wanted = set(bodies)
+        return np.array([s for s, b in enumerate(self.sphere_body) if b in wanted], dtype=np.int32)
+
+
+@dataclasses.dataclass(frozen=True)
+class KinematicTree:
+    """Static structure of the kinematic tree, read once from the model (hashable: a jit static)."""
+
+    parent: tuple[int, ...]  # per body
+    body_joints: tuple[tuple[int, ...], ...]  # joint ids of each body, in order
+    joint_type: tuple[int, ...]  # mujoco.mjtJoint per joint
+    joint_qposadr: tuple[int, ...]
+
+
+def _arm_texts(model: mujoco.MjModel) -> dict[str, str]:
+    texts = {}
+    for i in range(model.ntext):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TEXT, i) or ""
+        if name.startswith(ARM_TEXT_PREFIX):
+            adr, size = model.text_adr[i], model.text_size[i]
+            texts[name[len(ARM_TEXT_PREFIX) :]] = bytes(model.text_data[adr : adr + size - 1]).decode()
+    return texts
+
+
+def _parse_arm_text(model_name: str, arm: str, data: str) -> dict[str, str]:
+    fields = {}
+    for item in filter(None, (part.strip() for part in data.split(";"))):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise RobotError(f"{model_name}: arm {arm!r} metadata item {item!r} is not key=value")
+        fields[key.strip()] = value.strip()
+    for key in ("joints", "tcp"):
+        if key not in fields:
+            raise RobotError(f"{model_name}: arm {arm!r} metadata lacks '{key}=' (see docs/robot_models.md)")
+    return fields
+
+
+def _subtree(parent: Sequence[int], root: int) -> tuple[int, ...]:
+    inside = {root}
+    for b in range(root + 1, len(parent)):  # MuJoCo orders bodies so that parents come first
+        if parent[b] in inside:
+            inside.add(b)
+    return tuple(sorted(inside))
+
+
+def _joint_hops(parent: Sequence[int], body_has_joint: Sequence[bool], a: int, b: int) -> int:
+    """Number of joints on the tree path between bodies a and b."""
+
+    def ancestors(x: int) -> list[int]:
+        path = [x]
+        while x != 0:
+            x = parent[x]
+            path.append(x)
+        return path
+
+    pa, pb = ancestors(a), ancestors(b)
+    common = next(x for x in pa if x in set(pb))
+    hops = 0
+    for path in (pa, pb):
+        for x in path[: path.index(common)]:
+            hops += int(body_has_joint[x])
+    return hops
+
+
+def robot_from_mjmodel(model: mujoco.MjModel, name: str, min_joint_hops: int = 2) -> Robot:
+    """Build a `Robot` from a compiled MuJoCo model that follows docs/robot_models.md.
+
+    Self-collision pairs are sphere pairs whose bodies are at least `min_joint_hops` joints apart and that
+    do not already overlap in the `home` keyframe (pairs that always touch would only add a constant cost).
+    """
+    texts = _arm_texts(model)
+    if not texts:
+        raise RobotError(
+            f"{name}: no arm metadata (<custom><text name='{ARM_TEXT_PREFIX}NAME' data='joints=...;tcp=...'/>); "
+            "see docs/robot_models.md"
+        )
+    parent = tuple(int(p) for p in model.body_parentid)
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) not in (HINGE, SLIDE):
+            raise RobotError(f"{name}: joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is "
+                             "not a hinge or slide joint; only fixed-base robots are supported")
+    arms, q_min, q_max, offset = [], [], [], 0
+    for arm_name, data in texts.items():
+        fields = _parse_arm_text(name, arm_name, data)
+        joint_names = tuple(fields["joints"].split())
+        qpos_idx = []
+        for jn in joint_names:
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, jn)
+            if j < 0:
+                raise RobotError(f"{name}: arm {arm_name!r} names joint {jn!r}, which the model lacks")
+            if int(model.jnt_type[j]) != HINGE:
+                raise RobotError(f"{name}: arm joint {jn!r} must be a hinge joint")
+            lo, hi = (model.jnt_range[j] if model.jnt_limited[j] else (-2 * np.pi, 2 * np.pi))
+            q_min.append(lo)
+            q_max.append(hi)
+            qpos_idx.append(int(model.jnt_qposadr[j]))
+        tcp = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, fields["tcp"])
+        if tcp < 0:
+            raise RobotError(f"{name}: arm {arm_name!r} names TCP site {fields['tcp']!r}, which the model lacks")
+        gripper_name = fields.get("gripper")
+        gripper = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, gripper_name) if gripper_name
+                   else int(model.site_bodyid[tcp]))
+        if gripper < 0:
+            raise RobotError(f"{name}: arm {arm_name!r} names gripper body {gripper_name!r}, which the model lacks")
+        first_body = int(model.jnt_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint_names[0])])
+        arms.append(Arm(
+            name=arm_name, joint_names=joint_names, qpos_indices=tuple(qpos_idx),
+            q_indices=tuple(range(offset, offset + len(joint_names))), tcp_site=int(tcp),
+            gripper_bodies=_subtree(parent, gripper), chain_bodies=_subtree(parent, first_body),
+        ))
+        offset += len(joint_names)
+
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+    qpos_home = np.array(model.key_qpos[key] if key >= 0 else model.qpos0, dtype=np.float64)
+
+    spheres = [g for g in range(model.ngeom)
+               if model.geom_group[g] == SPHERE_GROUP and int(model.geom_type[g]) == SPHERE]
+    if not spheres:
+        raise RobotError(f"{name}: no collision spheres (sphere geoms in group {SPHERE_GROUP})")
+    sphere_body = tuple(int(model.geom_bodyid[g]) for g in spheres)
+    sphere_local = np.array([model.geom_pos[g] for g in spheres])
+    sphere_radius = np.array([model.geom_size[g][0] for g in spheres])
+
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos_home
+    mujoco.mj_kinematics(model, data)
+    centres = np.array([data.geom_xpos[g] for g in spheres])
+    has_joint = [model.body_jntnum[b] > 0 for b in range(model.nbody)]
+    pairs = []
+    for a in range(len(spheres)):
+        for b in range(a + 1, len(spheres)):
+            ba, bb = sphere_body[a], sphere_body[b]
+            if ba == bb or _joint_hops(parent, has_joint, ba, bb) < min_joint_hops:
+                continue
+            if np.linalg.norm(centres[a] - centres[b]) < sphere_radius[a] + sphere_radius[b]:
+                continue
+            pairs.append((a, b))
+
+    tree = KinematicTree(
+        parent=parent,
+        body_joints=tuple(tuple(range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]))
+                          for b in range(model.nbody)),
+        joint_type=tuple(int(t) for t in model.jnt_type),
+        joint_qposadr=tuple(int(a) for a in model.jnt_qposadr),
+    )
+    return Robot(
+        mjx_model=mjx.put_model(model),
+        qpos_home=jnp.asarray(qpos_home),
+        q_min=jnp.asarray(np.array(q_min)),
+        q_max=jnp.asarray(np.array(q_max)),
+        sphere_local=jnp.asarray(sphere_local),
+        sphere_radius=jnp.asarray(sphere_radius),
+        self_pairs=jnp.asarray(np.array(pairs, dtype=np.int32).reshape(-1, 2)),
+        name=name,
+        arms=tuple(arms),
+        body_names=tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+                         for b in range(model.nbody)),
+        sphere_body=sphere_body,
+        tree=tree,
+    )
