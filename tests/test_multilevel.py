@@ -1,0 +1,477 @@
+"""Multilevel solver: banded algebra, a closed-form bilevel, implicit gradients against finite
+differences, dense and banded levels agreeing, the positive-definite Newton system, vmap and
+recompiles, and statuses when a level does not converge.
+
+All problems are tiny and float64 (tests/conftest.py). Compiling the nested trilevel functions
+dominates the run time, so the jitted ones that several tests share are built once per session.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxgrasp.multilevel import (
+    BandedBlocks,
+    BandedHessian,
+    DenseHessian,
+    Level,
+    MultilevelProblem,
+    NewtonOptions,
+    Status,
+    banded_cholesky,
+    banded_matvec,
+    banded_solve,
+    banded_to_dense,
+)
+
+
+def rel_err(a, b) -> float:
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def central_differences(f, x: np.ndarray, h: float) -> np.ndarray:
+    """df/dx by central differences; f maps (d,) to any shape; returns (*f(x).shape, d)."""
+    cols = [(np.asarray(f(x + h * e)) - np.asarray(f(x - h * e))) / (2 * h) for e in np.eye(x.size)]
+    return np.stack(cols, axis=-1)
+
+
+def all_finite(tree) -> bool:
+    return all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(tree))
+
+
+# -- 1. banded linear algebra ------------------------------------------------------------------
+
+
+def random_banded_spd(rng, n: int, d: int) -> tuple[BandedBlocks, np.ndarray]:
+    """A random SPD block-pentadiagonal matrix as blocks, and as a dense matrix assembled entry by
+    entry from the documented layout (sub1[i] = A[i, i-1], sub2[i] = A[i, i-2]). The leading
+    blocks that the layout ignores hold garbage."""
+    sub1 = rng.normal(size=(n, d, d))
+    sub2 = rng.normal(size=(n, d, d))
+    sym = rng.normal(size=(n, d, d))
+    # Diagonally dominant: a row meets at most 4 off-diagonal blocks of d entries ~ N(0, 1).
+    diag = sym + np.swapaxes(sym, -1, -2) + 6.0 * d * np.eye(d)
+    dense = np.zeros((n * d, n * d))
+
+    def blk(i, j):
+        return slice(i * d, (i + 1) * d), slice(j * d, (j + 1) * d)
+
+    for i in range(n):
+        dense[blk(i, i)] = diag[i]
+        if i >= 1:
+            dense[blk(i, i - 1)] = sub1[i]
+            dense[blk(i - 1, i)] = sub1[i].T
+        if i >= 2:
+            dense[blk(i, i - 2)] = sub2[i]
+            dense[blk(i - 2, i)] = sub2[i].T
+    sub1[0] = 1e3
+    sub2[:2] = -1e3
+    return BandedBlocks(jnp.asarray(diag), jnp.asarray(sub1), jnp.asarray(sub2)), dense
+
+
+def test_banded_linear_algebra_matches_dense():
+    rng = np.random.default_rng(0)
+    n, d, k = 9, 3, 4
+    to_dense, matvec = jax.jit(banded_to_dense), jax.jit(banded_matvec)
+    chol_solve = jax.jit(lambda blocks, b: banded_solve(banded_cholesky(blocks), b))
+    for _ in range(3):
+        blocks, dense = random_banded_spd(rng, n, d)
+        assert np.linalg.eigvalsh(dense).min() > 0  # the Cholesky test's precondition
+        np.testing.assert_allclose(to_dense(blocks), dense, rtol=0, atol=1e-12)
+
+        x, xs = rng.normal(size=(n, d)), rng.normal(size=(n, d, k))
+        want_x = (dense @ x.reshape(-1)).reshape(n, d)
+        want_xs = (dense @ xs.reshape(n * d, k)).reshape(n, d, k)
+        np.testing.assert_allclose(matvec(blocks, jnp.asarray(x)), want_x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(matvec(blocks, jnp.asarray(xs)), want_xs, rtol=0, atol=1e-10)
+
+        b, bs = rng.normal(size=(n, d)), rng.normal(size=(n, d, k))
+        want_b = np.linalg.solve(dense, b.reshape(-1)).reshape(n, d)
+        want_bs = np.linalg.solve(dense, bs.reshape(n * d, k)).reshape(n, d, k)
+        np.testing.assert_allclose(chol_solve(blocks, jnp.asarray(b)), want_b, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(chol_solve(blocks, jnp.asarray(bs)), want_bs, rtol=0, atol=1e-10)
+
+
+# -- 2. bilevel quadratic with a closed form ---------------------------------------------------
+
+QRNG = np.random.default_rng(1)
+Q_N0, Q_N1 = 4, 3
+Q_A = QRNG.normal(size=(Q_N0, Q_N0))
+Q_A = Q_A @ Q_A.T + Q_N0 * np.eye(Q_N0)
+Q_B = QRNG.normal(size=(Q_N0, Q_N1))
+Q_C = QRNG.normal(size=Q_N0)
+Q_LAM = 0.3
+Q_M = np.linalg.solve(Q_A, Q_B)  # x0*(x1) = M x1
+
+
+def quadratic_x1_star(c: np.ndarray) -> np.ndarray:
+    """argmin_x1 0.5 ||M x1 - c||^2 + 0.5 lam ||x1||^2 = (M'M + lam I)^-1 M'c."""
+    return np.linalg.solve(Q_M.T @ Q_M + Q_LAM * np.eye(Q_N1), Q_M.T @ c)
+
+
+def quadratic_problem(counter: list | None = None, bottom_options: NewtonOptions | None = None):
+    """O_0 = 0.5 x0'A x0 - x0'B x1 and O_1 = 0.5 ||x0 - c||^2 + 0.5 lam ||x1||^2, with c = params.
+
+    `counter` gets an entry each time the bottom objective is traced (never per call)."""
+
+    def bottom(x0, lowers, uppers, params):
+        if counter is not None:
+            counter.append(1)
+        (x1,) = uppers
+        return 0.5 * x0 @ (Q_A @ x0) - x0 @ (Q_B @ x1)
+
+    def top(x1, lowers, uppers, c):
+        (x0,) = lowers
+        return 0.5 * jnp.sum((x0 - c) ** 2) + 0.5 * Q_LAM * jnp.sum(x1**2)
+
+    bottom_level = Level(bottom, options=bottom_options or NewtonOptions())
+    return MultilevelProblem((bottom_level, Level(top)))
+
+
+Q_WARM = (jnp.zeros(Q_N0),)
+Q_TOLS = (1e-12, 1e-10)
+Q_TRACES: list = []  # bottom-objective traces of Q_PROBLEM
+Q_PROBLEM = quadratic_problem(counter=Q_TRACES)
+Q_SOLVE = jax.jit(Q_PROBLEM.solve)  # shared by two tests: compiled once
+
+
+def test_bilevel_quadratic_closed_form():
+    problem = Q_PROBLEM
+    sol = Q_SOLVE(jnp.ones(Q_N1), Q_WARM, jnp.asarray(Q_C), Q_TOLS)
+    x1_star = quadratic_x1_star(Q_C)
+    assert sol.stats.status == Status.CONVERGED
+    assert bool(sol.lower_ok)
+    np.testing.assert_allclose(sol.xs[1], x1_star, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(sol.xs[0], Q_M @ x1_star, rtol=0, atol=1e-8)
+
+    # The hypergradient in closed form: dF/dx1 = M'(M x1 - c) + lam x1.
+    grad = jax.jit(jax.grad(lambda v: problem.reduced_objective(1, v, Q_WARM, (), Q_C, Q_TOLS)))
+    x1 = QRNG.normal(size=Q_N1)
+    want = Q_M.T @ (Q_M @ x1 - Q_C) + Q_LAM * x1
+    np.testing.assert_allclose(grad(jnp.asarray(x1)), want, rtol=0, atol=1e-10)
+
+
+# -- 3./4. a nonlinear trilevel problem, with a dense and with a banded bottom -----------------
+
+N_STEPS, DIM = 6, 2
+N_BOT, N_MID, N_TOP = N_STEPS * DIM, 3, 2
+TRNG = np.random.default_rng(2)
+T_P = 0.5 * TRNG.normal(size=(N_BOT, N_MID))  # bottom target from the middle
+T_Q = 0.5 * TRNG.normal(size=(N_BOT, N_TOP))  # bottom target from the top: a direct path
+T_S = 0.3 * TRNG.normal(size=(N_MID, N_BOT))  # the middle reads the bottom
+T_C = TRNG.normal(size=N_MID)
+T_R = TRNG.normal(size=(N_MID, N_TOP))
+T_PARAMS = jnp.asarray(0.5 * TRNG.normal(size=N_BOT))  # the top's target for the bottom
+W_SMOOTH, C4 = 2.0, 0.3
+TRI_TOLS = (1e-12, 1e-11, 1e-8)
+_D2 = np.zeros((N_STEPS - 2, N_STEPS))  # second differences of a trajectory
+for _r in range(N_STEPS - 2):
+    _D2[_r, _r : _r + 3] = (1.0, -2.0, 1.0)
+T_K = _D2.T @ _D2  # the smoothness Hessian of one coordinate: pentadiagonal
+
+
+def bottom_trajectory_objective(X, y, z):
+    """0.5 w ||D2 X||^2 + 0.5 ||X - (P y + Q z)||^2 + 0.25 c4 sum_i ||X_i||^4, X of shape (n, D)."""
+    acc = X[2:] - 2.0 * X[1:-1] + X[:-2]
+    target = (T_P @ y + T_Q @ z).reshape(N_STEPS, DIM)
+    s = jnp.sum(X**2, axis=-1)
+    smooth = 0.5 * W_SMOOTH * jnp.sum(acc**2)
+    return smooth + 0.5 * jnp.sum((X - target) ** 2) + 0.25 * C4 * jnp.sum(s**2)
+
+
+def bottom_blocks(X, uppers, params, exact: bool) -> BandedBlocks:
+    """The exact block Hessian of the bottom objective; it is PD, so Newton uses it too.
+
+    d^2/dX_i^2 of 0.25 c4 ||X_i||^4 is c4 (||X_i||^2 I + 2 X_i X_i'); the rest is constant."""
+    del uppers, params, exact
+    eye = jnp.eye(DIM)
+    s = jnp.sum(X**2, axis=-1)
+    quartic = C4 * (s[:, None, None] * eye + 2.0 * X[:, :, None] * X[:, None, :])
+    i = np.arange(N_STEPS)
+    diag = W_SMOOTH * T_K[i, i][:, None, None] * eye + eye + quartic
+    sub1 = W_SMOOTH * T_K[i, np.maximum(i - 1, 0)][:, None, None] * eye
+    sub2 = W_SMOOTH * T_K[i, np.maximum(i - 2, 0)][:, None, None] * eye
+    return BandedBlocks(diag, sub1, sub2)
+
+
+def bottom_dense(x0, lowers, uppers, params):
+    y, z = uppers
+    return bottom_trajectory_objective(x0.reshape(N_STEPS, DIM), y, z)
+
+
+def bottom_banded(X, lowers, uppers, params):
+    y, z = uppers
+    return bottom_trajectory_objective(X, y, z)
+
+
+def middle(y, lowers, uppers, params):
+    (x0,) = lowers
+    (z,) = uppers
+    tracking = 0.5 * jnp.sum((T_S @ x0.reshape(-1) - T_C) ** 2)
+    return tracking + 0.5 * jnp.sum((y - T_R @ z) ** 2) + 0.05 * jnp.sum(y**4)
+
+
+def top(z, lowers, uppers, params):
+    x0, y = lowers  # the top reads the bottom directly, not only through the middle
+    tracking = 0.5 * jnp.sum((x0.reshape(-1) - params) ** 2)
+    return tracking + 0.5 * jnp.sum(y**2) + 0.1 * jnp.sum(z**4) + 0.05 * jnp.sum(z**2)
+
+
+DENSE_TRI = MultilevelProblem((Level(bottom_dense), Level(middle), Level(top)))
+BANDED_BOTTOM = Level(bottom_banded, hessian=BandedHessian(bottom_blocks))
+BANDED_TRI = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top)))
+WARM = {
+    "dense": (jnp.zeros(N_BOT), jnp.zeros(N_MID)),
+    "banded": (jnp.zeros((N_STEPS, DIM)), jnp.zeros(N_MID)),
+}
+TOP_POINTS = list(0.8 * np.random.default_rng(3).normal(size=(3, N_TOP)))
+
+
+@functools.cache
+def trilevel_fns(kind: str):
+    """Jitted functions of the dense or banded trilevel problem, compiled once per session.
+
+    - "jac": z -> ((dF/dz, (dx0/dz, dy/dz)), (F, (x0, y))): jax.jacfwd, with the values as aux,
+      of F the top's reduced objective and of (x0, y) the lower solutions.
+    - "grad": jax.grad of F.
+    - "solve": the whole stack.
+    """
+    problem = DENSE_TRI if kind == "dense" else BANDED_TRI
+    warm = WARM[kind]
+
+    def reduced(z):
+        return problem.reduced_objective(2, z, warm, (), T_PARAMS, TRI_TOLS)
+
+    def values(z):
+        out = (reduced(z), problem.lower_solution(2, z, warm, (), T_PARAMS, TRI_TOLS))
+        return out, out
+
+    return {
+        "jac": jax.jit(jax.jacfwd(values, has_aux=True)),
+        "grad": jax.jit(jax.grad(reduced)),
+        "solve": jax.jit(problem.solve),
+    }
+
+
+def test_trilevel_total_gradient_and_sensitivities_match_finite_differences():
+    jac, grad = trilevel_fns("dense")["jac"], trilevel_fns("dense")["grad"]
+    # h = 1e-6: the truncation error h^2 |F'''| / 6 is ~1e-13. F and the lower solutions come from
+    # Newton solves whose last, quadratically convergent step leaves errors near float64 rounding
+    # (~1e-15, far below the stopping tolerances), and both sides of a difference take the same
+    # iteration path, so what is left is smooth in z: the difference noise is ~1e-15 / h ~ 1e-9.
+    # A relative tolerance of 1e-6 leaves a wide margin (measured errors are ~2e-10).
+    h = 1e-6
+
+    def value(i):
+        return lambda v: jax.tree.leaves(jac(jnp.asarray(v))[1])[i]
+
+    for z in TOP_POINTS:
+        f_fd, x0_fd, y_fd = (central_differences(value(i), z, h) for i in range(3))
+        (df, (dx0, dy)), _ = jac(jnp.asarray(z))
+        assert df.shape == (N_TOP,) and dx0.shape == (N_BOT, N_TOP) and dy.shape == (N_MID, N_TOP)
+        assert rel_err(df, f_fd) < 1e-6
+        assert rel_err(grad(jnp.asarray(z)), f_fd) < 1e-6
+        assert rel_err(dx0, x0_fd) < 1e-6
+        assert rel_err(dy, y_fd) < 1e-6
+
+
+def test_banded_bottom_level_matches_dense():
+    X = jnp.asarray(np.random.default_rng(4).normal(size=(N_STEPS, DIM)))
+    y, z = jnp.ones(N_MID), jnp.asarray(TOP_POINTS[0])
+    # The hand-written blocks are the exact Hessian (autodiff on the flattened variable).
+    hess = jax.jit(jax.hessian(lambda v: bottom_dense(v, (), (y, z), None)))(X.reshape(-1))
+    blocks = jax.jit(bottom_blocks, static_argnums=3)(X, (y, z), None, True)
+    np.testing.assert_allclose(jax.jit(banded_to_dense)(blocks), hess, rtol=0, atol=1e-12)
+
+    # The banded stack's solution is the dense stack's: at its top variables the dense lower
+    # solutions equal its lower variables and the dense total gradient vanishes to the top
+    # tolerance, so the dense solution is one Newton step of size ~|dF/dz| / lambda_min ~ 1e-8
+    # away. (A dense solve for the same check would cost ~12 s more of compilation.)
+    dense, banded = trilevel_fns("dense"), trilevel_fns("banded")
+    sol = banded["solve"](jnp.full(N_TOP, 0.5), WARM["banded"], T_PARAMS, TRI_TOLS)
+    assert sol.stats.status == Status.CONVERGED and bool(sol.lower_ok)
+    assert sol.stats.grad_norm <= TRI_TOLS[2]
+    assert sol.xs[0].shape == (N_STEPS, DIM)
+    (df_d, _), (_, (x0_d, y_d)) = dense["jac"](sol.xs[2])
+    np.testing.assert_allclose(sol.xs[0].reshape(-1), x0_d, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(sol.xs[1], y_d, rtol=0, atol=1e-8)
+    assert np.linalg.norm(df_d) <= 2 * TRI_TOLS[2]
+
+    # Total gradients at the test points: banded in reverse mode (the one path the solve above
+    # does not exercise: transposing the banded implicit solve) against dense forward mode.
+    for z in TOP_POINTS:
+        (df_d, _), _ = dense["jac"](jnp.asarray(z))
+        assert rel_err(banded["grad"](jnp.asarray(z)), df_d) < 1e-8
+
+
+# -- 5./6. a nonconvex bilevel problem: the PD Newton system, vmap, recompiles -----------------
+
+
+def nonconvex_bottom(x0, lowers, uppers, params):
+    (x1,) = uppers
+    return 0.5 * x0 @ (Q_A @ x0) - x0 @ (Q_B @ x1) + 0.1 * jnp.sum(x0**4)
+
+
+def nonconvex_top(x1, lowers, uppers, a):
+    """0.5 ||x0 - c||^2 + 0.5 sum cos(2 x1) + 0.01 ||x1||^2 + a'x1: concave near x1 = 0."""
+    (x0,) = lowers
+    wave = 0.5 * jnp.sum(jnp.cos(2.0 * x1)) + 0.01 * jnp.sum(x1**2)
+    return 0.5 * jnp.sum((x0 - Q_C) ** 2) + wave + a @ x1
+
+
+NONCONVEX = MultilevelProblem((Level(nonconvex_bottom), Level(nonconvex_top)))
+
+
+def test_dense_newton_system_is_positive_definite_where_hessian_is_not():
+    tols, a0 = Q_TOLS, jnp.zeros(Q_N1)
+    x1 = jnp.array([0.1, -0.2, 0.05])
+
+    def solve_below(x, lowers_warm, params):
+        return NONCONVEX.lower_solution(1, x, lowers_warm, (), params, tols)
+
+    def reduced(v):
+        return NONCONVEX.reduced_objective(1, v, Q_WARM, (), a0, tols)
+
+    @jax.jit
+    def pieces(x1):
+        """The lower solutions, d x0*/d x1, and the reduced objective's gradient and Hessian."""
+        lowers = solve_below(x1, Q_WARM, a0)
+        jac = jax.jacfwd(lambda v: solve_below(v, lowers, a0)[0])(x1)
+        return lowers, jac, jax.grad(reduced)(x1), jax.hessian(reduced)(x1)
+
+    lowers, jac, grad, true_hessian = pieces(x1)
+    assert np.linalg.eigvalsh(true_hessian).min() < -0.5  # clearly indefinite here
+
+    # The direction is d(a) = -H^-1 (g + a), with H independent of the linear term a'x1 (the lower
+    # solutions ignore it), so probing a = 0, e_1, ..., e_n recovers the H the strategy builds.
+    def lower_tangent(dx):  # d(lower solutions) along dx, through the public implicit maps
+        return jax.jvp(lambda v: solve_below(v, lowers, a0), (x1,), (dx,))[1]
+
+    @jax.jit
+    @jax.vmap
+    def system(a):
+        return DenseHessian().newton_system(nonconvex_top, lower_tangent, x1, lowers, (), a)
+
+    gs, ds = system(jnp.concatenate([a0[None], jnp.eye(Q_N1)]))
+    g, d = gs[0], ds[0]
+    np.testing.assert_allclose(g, grad, rtol=1e-10)
+    h_inv = -(ds[1:] - d).T  # column i: -(d(e_i) - d(0)) = H^-1 e_i
+    h_built = np.linalg.inv(h_inv)
+    assert rel_err(h_built, h_built.T) < 1e-6
+    assert np.linalg.eigvalsh(0.5 * (h_built + h_built.T)).min() > 0
+    assert float(g @ d) < 0  # a descent direction
+
+    # It is the paper's approximation J'(d^2 O / dz^2)J (z = (x0, x1), J = dz/dx1, no tensor
+    # terms) with its eigenvalues raised to DenseHessian's floor: here the approximation is
+    # itself indefinite, so the floor is what makes it positive definite.
+    jz = np.vstack([jac, np.eye(Q_N1)])
+    z = jnp.concatenate([lowers[0], x1])
+    o_zz = jax.jit(jax.hessian(lambda z: nonconvex_top(z[Q_N0:], (z[:Q_N0],), (), a0)))(z)
+    lam, vec = np.linalg.eigh(jz.T @ o_zz @ jz)
+    assert lam.min() < 0
+    floor = DenseHessian().eig_rel * np.abs(lam).max() + DenseHessian().eig_abs
+    h_want = vec @ np.diag(np.maximum(lam, floor)) @ vec.T
+    assert rel_err(h_built, h_want) < 1e-6
+
+
+def test_vmap_over_initial_guesses_equals_separate_solves():
+    x1s = jnp.asarray(np.random.default_rng(5).normal(size=(4, Q_N1)))
+    a = jnp.zeros(Q_N1)
+    batched = jax.jit(jax.vmap(NONCONVEX.solve, in_axes=(0, None, None, None)))(
+        x1s, Q_WARM, a, Q_TOLS
+    )
+    single = jax.jit(NONCONVEX.solve)
+    for i in range(4):
+        sol = single(x1s[i], Q_WARM, a, Q_TOLS)
+        assert sol.stats.status == Status.CONVERGED
+        assert int(batched.stats.status[i]) == int(sol.stats.status)
+        assert bool(batched.lower_ok[i]) and bool(sol.lower_ok)
+        for xb, xs in zip(batched.xs, sol.xs, strict=True):
+            np.testing.assert_allclose(xb[i], xs, rtol=0, atol=1e-10)
+
+
+def test_new_values_do_not_recompile():
+    traces, solve = Q_TRACES, Q_SOLVE
+    sol = solve(jnp.ones(Q_N1), Q_WARM, jnp.asarray(Q_C), Q_TOLS)
+    np.testing.assert_allclose(sol.xs[1], quadratic_x1_star(Q_C), atol=1e-8)
+    compiled_traces = len(traces)
+    assert compiled_traces > 0
+
+    # New params, tolerances and initial guesses are traced values: same compiled function.
+    c2 = np.random.default_rng(6).normal(size=Q_N0)
+    sol = solve(jnp.zeros(Q_N1), (jnp.ones(Q_N0),), jnp.asarray(c2), (1e-13, 1e-11))
+    assert len(traces) == compiled_traces
+    np.testing.assert_allclose(sol.xs[1], quadratic_x1_star(c2), atol=1e-8)
+
+
+# -- 7./8. levels that do not converge ---------------------------------------------------------
+
+
+def rosenbrock(v):
+    return (1.0 - v[0]) ** 2 + 100.0 * (v[1] - v[0] ** 2) ** 2
+
+
+def test_max_steps_is_reported_without_nan():
+    def bottom(x0, lowers, uppers, params):  # x0*(x1) = x1
+        (x1,) = uppers
+        return 0.5 * jnp.sum((x0 - x1) ** 2)
+
+    def top(x1, lowers, uppers, params):
+        (x0,) = lowers
+        return rosenbrock(x1) + 0.1 * jnp.sum(x0**2)
+
+    def hard_bottom(x0, lowers, uppers, params):
+        (x1,) = uppers
+        return rosenbrock(x0) + 0.5 * jnp.sum((x0 - x1) ** 2)
+
+    start, tols = jnp.array([-1.2, 1.0]), (1e-12, 1e-10)
+    two_steps = NewtonOptions(max_steps=2)  # Newton needs ~20 steps on Rosenbrock from here
+    problem = MultilevelProblem((Level(bottom), Level(top, options=two_steps)))
+    sol = jax.jit(problem.solve)(start, (jnp.zeros(2),), None, tols)
+    assert sol.stats.status == Status.MAX_STEPS
+    assert int(sol.stats.iterations) == 2
+    assert bool(sol.lower_ok)  # the bottom itself is easy
+    assert all_finite(sol.xs) and all_finite((sol.stats.grad_norm, sol.stats.objective))
+    assert all_finite(sol.stats.history.objective[:3])
+
+    problem = MultilevelProblem((Level(hard_bottom, options=two_steps), Level(top)))
+    solve_bottom = jax.jit(problem.solve_level, static_argnums=0)
+    x0, lowers, stats = solve_bottom(0, start, (), (jnp.zeros(2),), None, tols)
+    assert stats.status == Status.MAX_STEPS and lowers == ()
+    assert all_finite((x0, stats.grad_norm, stats.objective))
+
+
+def test_lower_not_converged_is_reported():
+    # (a) An unattainable bottom tolerance: the bottom always stops at MAX_STEPS, though it is
+    # exactly solved (a quadratic), so the top converges and must say that its lower did not.
+    problem = quadratic_problem(bottom_options=NewtonOptions(max_steps=3))
+    sol = jax.jit(problem.solve)(jnp.ones(Q_N1), Q_WARM, jnp.asarray(Q_C), (-1.0, 1e-10))
+    assert sol.stats.status == Status.LOWER_NOT_CONVERGED
+    assert not bool(sol.lower_ok)
+    np.testing.assert_allclose(sol.xs[1], quadratic_x1_star(Q_C), atol=1e-8)
+    assert all_finite(sol.xs)
+
+    # (b) A bottom that really cannot converge in one Newton step per evaluation: a flat quartic
+    # well (Newton shrinks the error only by a factor 2/3 per step). The top cannot converge on
+    # the inexact lower solutions; it never reports CONVERGED and its lower_ok is False (its
+    # status is LINE_SEARCH_FAILED: LOWER_NOT_CONVERGED only replaces CONVERGED).
+    def quartic_bottom(x0, lowers, uppers, params):
+        (x1,) = uppers
+        return jnp.sum((x0 - x1) ** 4) + 1e-3 * jnp.sum((x0 - x1) ** 2) + 0.01 * jnp.sum(x0**2)
+
+    def top(x1, lowers, uppers, p):
+        (x0,) = lowers
+        return 0.5 * jnp.sum((x0 - p) ** 2) + 0.1 * jnp.sum(x1**2)
+
+    one_step = NewtonOptions(max_steps=1)
+    problem = MultilevelProblem((Level(quartic_bottom, options=one_step), Level(top)))
+    sol = jax.jit(problem.solve)(
+        jnp.array([3.0, -2.0]), (jnp.zeros(2),), jnp.array([1.0, 0.5]), (1e-12, 1e-9)
+    )
+    assert not bool(sol.lower_ok)
+    assert sol.stats.status != Status.CONVERGED
+    assert sol.stats.status in (Status.LOWER_NOT_CONVERGED, Status.LINE_SEARCH_FAILED)
+    assert all_finite(sol.xs)
