@@ -365,15 +365,15 @@ def test_dense_newton_system_is_positive_definite_where_hessian_is_not():
     assert float(g @ d) < 0  # a descent direction
 
     # It is the paper's approximation J'(d^2 O / dz^2)J (z = (x0, x1), J = dz/dx1, no tensor
-    # terms) with its eigenvalues raised to DenseHessian's floor: here the approximation is
-    # itself indefinite, so the floor is what makes it positive definite.
+    # terms) with its eigenvalues replaced by their magnitudes, floored at DenseHessian's floor: here the
+    # approximation is itself indefinite, so this regularisation is what makes it positive definite.
     jz = np.vstack([jac, np.eye(Q_N1)])
     z = jnp.concatenate([lowers[0], x1])
     o_zz = jax.jit(jax.hessian(lambda z: nonconvex_top(z[Q_N0:], (z[:Q_N0],), (), a0)))(z)
     lam, vec = np.linalg.eigh(jz.T @ o_zz @ jz)
     assert lam.min() < 0
     floor = DenseHessian().eig_rel * np.abs(lam).max() + DenseHessian().eig_abs
-    h_want = vec @ np.diag(np.maximum(lam, floor)) @ vec.T
+    h_want = vec @ np.diag(np.maximum(np.abs(lam), floor)) @ vec.T
     assert rel_err(h_built, h_want) < 1e-6
 
 

@@ -89,13 +89,21 @@ class MultilevelProblem:
             return level.objective(x, lows, uppers, params), lows, report
 
         def system_fn(x, lowers):
-            return level.hessian.newton_system(level.objective, _bind(below, uppers, params), x, lowers, uppers, params)
+            tangent = None
+            if below is not None:
+                zero_uppers = jax.tree.map(jnp.zeros_like, uppers)
+
+                def tangent(dx):  # d lowers / d x_k along dx, at the converged lowers (no re-solve)
+                    return self.lowers_tangent(k, x, lowers, uppers, params, tols, dx, zero_uppers, None)
+
+            return level.hessian.newton_system(level.objective, tangent, x, lowers, uppers, params)
 
         x, lowers, stats = newton_minimize(value_fn, system_fn, x0, lowers_warm, tols[k], level.options)
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
             status = jnp.where((stats.status == Status.CONVERGED) & ~report.ok, Status.LOWER_NOT_CONVERGED, stats.status)
-            stats = stats._replace(status=status.astype(jnp.int32), lower_iterations=stats.lower_iterations + report.iterations)
+            stats = stats._replace(status=status.astype(jnp.int32), lower_ok=report.ok,
+                                   lower_iterations=stats.lower_iterations + report.iterations)
         return x, lowers, stats
 
     def _below_fn(self, k: int, tols):
@@ -120,16 +128,26 @@ class MultilevelProblem:
             x, lowers, stats = level_map(x0, lowers_warm, uppers, params, tols)
             below = self._below_fn(k, tols) if (k > 0 and level.uses_lower) else None
             dx = level.hessian.implicit_tangent(level.objective, below, x, lowers, uppers, params, d_uppers, d_params)
-            if k > 0:
-                below_all = self._below_fn(k, tols)
-                _, d_lowers = jax.jvp(
-                    lambda xk, up, pa: below_all(xk, lowers, up, pa), (x, uppers, params), (dx, d_uppers, d_params)
-                )
-            else:
-                d_lowers = ()
+            d_lowers = self.lowers_tangent(k, x, lowers, uppers, params, tols, dx, d_uppers, d_params)
             return (x, lowers, stats), (dx, d_lowers, _float0_like(stats))
 
         return level_map
+
+    def lowers_tangent(self, k: int, x_k, lowers, uppers, params, tols, dx_k, d_uppers, d_params):
+        """Tangent of the lower solutions (x_0..x_{k-1})*(x_k, uppers, params) at converged `lowers`.
+
+        Applies each lower level's implicit-function rule in turn, top down, without re-solving anything.
+        `d_params=None` holds the parameters fixed (cheaper than a zero tangent).
+        """
+        if k == 0:
+            return ()
+        j = k - 1
+        level = self.levels[j]
+        up_j, d_up_j = (x_k, *uppers), (dx_k, *d_uppers)
+        x_j, lows_j = lowers[-1], lowers[:-1]
+        below = self._below_fn(j, tols) if (j > 0 and level.uses_lower) else None
+        dx_j = level.hessian.implicit_tangent(level.objective, below, x_j, lows_j, up_j, params, d_up_j, d_params)
+        return (*self.lowers_tangent(j, x_j, lows_j, up_j, params, tols, dx_j, d_up_j, d_params), dx_j)
 
     # -- top level ------------------------------------------------------------------------------------
     def solve(self, x_top0, lowers_warm, params, tols) -> Solution:
@@ -140,8 +158,7 @@ class MultilevelProblem:
         """
         k = self.num_levels - 1
         x, lowers, stats = self.solve_level(k, x_top0, lowers_warm, (), params, tols)
-        _, report = self.solve_below(k, x, lowers, (), params, tols)
-        return Solution((*lowers, x), stats, report.ok)
+        return Solution((*lowers, x), stats, stats.lower_ok)
 
     def reduced_objective(self, k: int, x_k, lowers_warm, uppers, params, tols):
         """F_k(x_k) = O_k(x_k, lowers*(x_k), uppers, params): level k's objective with the levels below re-solved.
@@ -155,8 +172,3 @@ class MultilevelProblem:
         """The lower levels' solutions for x_k (differentiable through the implicit maps)."""
         return self.solve_below(k, x_k, lowers_warm, uppers, params, tols)[0]
 
-
-def _bind(below, uppers, params):
-    if below is None:
-        return None
-    return lambda x, lowers, _uppers, _params: below(x, lowers, uppers, params)

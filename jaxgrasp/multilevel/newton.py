@@ -54,6 +54,7 @@ class NewtonStats(NamedTuple):
     grad_norm: jax.Array
     objective: jax.Array
     lower_iterations: jax.Array  # int: total over all lower solves of this loop
+    lower_ok: jax.Array  # bool: the lower levels converged at the returned point
     history: History
 
 
@@ -84,15 +85,14 @@ def newton_minimize(
     `value_fn(x, aux_warm) -> (f, aux, report)` evaluates the objective (re-solving lower levels from the
     warm start `aux_warm`); `system_fn(x, aux) -> (g, d)` gives the gradient and a descent direction.
     Stops when ||g|| <= tol. Returns the minimiser, its `aux`, and statistics with the history.
+
+    Each function has a single call site: iteration 0 is a zero step (d = 0 is accepted against f = +inf),
+    which evaluates the initial point. Nested levels are traced (and compiled) once instead of twice.
     """
-    f0, aux0, report0 = value_fn(x0, aux0)
-    g0, d0 = system_fn(x0, aux0)
-    dtype = f0.dtype
+    dtype = jnp.result_type(*jax.tree.leaves(x0))
     size = options.max_steps + 1
     nan = jnp.full((size,), jnp.nan, dtype)
-    history = History(
-        nan.at[0].set(f0), nan.at[0].set(_norm(g0)), nan.at[0].set(0.0), jnp.zeros(size, jnp.int32).at[0].set(report0.iterations)
-    )
+    zeros = jax.tree.map(jnp.zeros_like, x0)
 
     class State(NamedTuple):
         x: Any
@@ -100,24 +100,20 @@ def newton_minimize(
         f: jax.Array
         g: Any
         d: Any
-        it: jax.Array
-        status: jax.Array
+        it: jax.Array  # index of the last evaluated iterate (-1 before the first)
+        status: jax.Array  # -1 while running
         lower_ok: jax.Array
         lower_iterations: jax.Array
         history: History
 
-    def initial_status(f, g):
-        finite = jnp.isfinite(f) & jnp.isfinite(_norm(g))
-        return jnp.where(finite, jnp.where(_norm(g) <= tol, Status.CONVERGED, -1), Status.NONFINITE)
-
-    state = State(x0, aux0, f0, g0, d0, jnp.int32(0), initial_status(f0, g0).astype(jnp.int32),
-                  report0.ok, report0.iterations.astype(jnp.int32), history)
+    state = State(x0, aux0, jnp.asarray(jnp.inf, dtype), zeros, zeros, jnp.int32(-1), jnp.int32(-1),
+                  jnp.bool_(True), jnp.int32(0), History(nan, nan, nan, jnp.zeros(size, jnp.int32)))
 
     def line_search(s: State):
         slope = _dot(s.g, s.d)
 
         def cond(c):
-            t, k, accepted, *_ = c
+            _, k, accepted, *_ = c
             return (~accepted) & (k < options.max_backtracks)
 
         def body(c):
@@ -126,9 +122,10 @@ def newton_minimize(
             f_t, aux_t, report = value_fn(x_t, s.aux)
             # Near the optimum the decrease c1 t g.d falls below rounding noise in f; tolerate that noise
             # so that a converging Newton step is not rejected.
-            noise = 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(s.f))
+            noise = 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(jnp.where(jnp.isfinite(s.f), s.f, 0.0)))
             ok = jnp.isfinite(f_t) & (f_t <= s.f + options.armijo * t * slope + noise)
-            return t * jnp.where(ok, 1.0, 0.5).astype(dtype), k + 1, ok, x_t, f_t, (aux_t, report.ok), iters + report.iterations
+            t_next = t * jnp.where(ok, 1.0, 0.5).astype(dtype)
+            return t_next, k + 1, ok, x_t, f_t, (aux_t, report.ok), iters + report.iterations
 
         init = (jnp.ones((), dtype), jnp.int32(0), jnp.bool_(False), s.x, s.f, (s.aux, s.lower_ok), jnp.int32(0))
         t, _, accepted, x_t, f_t, (aux_t, ok_t), iters = jax.lax.while_loop(cond, body, init)
@@ -142,9 +139,10 @@ def newton_minimize(
         g_t, d_t = system_fn(x_t, aux_t)
         gnorm = _norm(g_t)
         it = s.it + 1
+        failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
         status = jnp.where(
             ~accepted,
-            Status.LINE_SEARCH_FAILED,
+            failed,
             jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(gnorm <= tol, Status.CONVERGED, -1)),
         ).astype(jnp.int32)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(accepted, a, b), new, old)  # noqa: E731
@@ -152,7 +150,7 @@ def newton_minimize(
         history = History(
             h.objective.at[it].set(jnp.where(accepted, f_t, s.f)),
             h.grad_norm.at[it].set(jnp.where(accepted, gnorm, _norm(s.g))),
-            h.step_size.at[it].set(jnp.where(accepted, t, 0.0)),
+            h.step_size.at[it].set(jnp.where(accepted & (it > 0), t, 0.0)),
             h.lower_iterations.at[it].set(iters),
         )
         return State(
@@ -163,5 +161,6 @@ def newton_minimize(
     s = jax.lax.while_loop(cond, body, state)
     status = jnp.where(s.status < 0, Status.MAX_STEPS, s.status)
     status = jnp.where((status == Status.CONVERGED) & ~s.lower_ok, Status.LOWER_NOT_CONVERGED, status)
-    stats = NewtonStats(status.astype(jnp.int32), s.it, _norm(s.g), s.f, s.lower_iterations, s.history)
+    stats = NewtonStats(status.astype(jnp.int32), jnp.maximum(s.it, 0), _norm(s.g), s.f, s.lower_iterations,
+                        s.lower_ok, s.history)
     return s.x, s.aux, stats

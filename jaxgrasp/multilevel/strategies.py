@@ -21,14 +21,26 @@ from .banded import BandedBlocks, banded_cholesky, banded_matvec, banded_solve
 
 Objective = Callable[..., jax.Array]  # objective(x, lowers, uppers, params) -> scalar
 SolveBelow = Callable[[Any, Any, Any, Any], Any]  # (x, lowers_warm, uppers, params) -> lowers
+LowerTangent = Callable[[Any], Any]  # dx -> tangent of the lower solutions
+
+
+def _directional(fn, uppers, params, d_uppers, d_params):
+    """Directional derivative of fn(uppers, params); `d_params=None` means params are held fixed."""
+    if d_params is None:
+        return jax.jvp(lambda up: fn(up, params), (uppers,), (d_uppers,))[1]
+    return jax.jvp(fn, (uppers, params), (d_uppers, d_params))[1]
 
 
 def clip_eigenvalues(h: jax.Array, rel: float, abs_: float) -> tuple[jax.Array, jax.Array]:
-    """Symmetric eigen-decomposition with eigenvalues raised to at least rel*max|lambda| + abs_."""
+    """Symmetric eigen-decomposition with |lambda| floored at rel*max|lambda| + abs_.
+
+    Taking |lambda| where the approximation has negative curvature keeps the step length set by the
+    curvature's size (as in saddle-free Newton) instead of by the floor.
+    """
     h = 0.5 * (h + h.T)
     lam, vec = jnp.linalg.eigh(h)
     floor = rel * jnp.max(jnp.abs(lam)) + abs_
-    return jnp.maximum(lam, floor), vec
+    return jnp.maximum(jnp.abs(lam), floor), vec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,17 +54,14 @@ class DenseHessian:
     eig_rel: float = 1e-8
     eig_abs: float = 1e-9
 
-    def newton_system(self, objective: Objective, solve_below: SolveBelow | None, x, lowers, uppers, params):
-        if solve_below is None:
+    def newton_system(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
+        """Gradient and direction; `lower_tangent(dx)` gives d(lower solutions) along dx (None: no lowers)."""
+        if lower_tangent is None:
             phi = lambda v: objective(x + v, lowers, uppers, params)  # noqa: E731
         else:
             # Exact sensitivities of the lower solutions, one forward tangent per own variable.
             lower_flat, unravel = ravel_pytree(lowers)
-
-            def lower_tangent(e):
-                return ravel_pytree(jax.jvp(lambda xk: solve_below(xk, lowers, uppers, params), (x,), (e,))[1])[0]
-
-            jac = jax.vmap(lower_tangent, out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
+            jac = jax.vmap(lambda e: ravel_pytree(lower_tangent(e))[0], out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
 
             def phi(v):  # objective along the linearised lower solution map: no tensor terms
                 return objective(x + v, unravel(lower_flat + jac @ v), uppers, params)
@@ -73,7 +82,7 @@ class DenseHessian:
             return jax.grad(reduced)(xk)
 
         hess = jax.jacfwd(total_gradient)(x, uppers, params)
-        rhs = jax.jvp(lambda up, pa: total_gradient(x, up, pa), (uppers, params), (d_uppers, d_params))[1]
+        rhs = _directional(lambda up, pa: total_gradient(x, up, pa), uppers, params, d_uppers, d_params)
         return -jnp.linalg.solve(hess, rhs)
 
 
@@ -89,8 +98,8 @@ class BandedHessian:
     blocks: Callable[[jax.Array, Any, Any, bool], BandedBlocks]
     damping: float = 1e-9
 
-    def newton_system(self, objective, solve_below, x, lowers, uppers, params):
-        assert solve_below is None, "BandedHessian is for a level with no levels below it"
+    def newton_system(self, objective, lower_tangent, x, lowers, uppers, params):
+        assert lower_tangent is None, "BandedHessian is for a level with no levels below it"
         g = jax.grad(objective)(x, lowers, uppers, params)
         b = self.blocks(x, uppers, params, False)
         eye = jnp.eye(x.shape[-1], dtype=x.dtype)
@@ -99,7 +108,7 @@ class BandedHessian:
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
-        rhs = jax.jvp(grad_x, (uppers, params), (d_uppers, d_params))[1]
+        rhs = _directional(grad_x, uppers, params, d_uppers, d_params)
         b = self.blocks(x, uppers, params, True)
         factor = banded_cholesky(b)
         return -jax.lax.custom_linear_solve(

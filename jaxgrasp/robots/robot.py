@@ -161,11 +161,14 @@ def _joint_hops(parent: Sequence[int], body_has_joint: Sequence[bool], a: int, b
     return hops
 
 
-def robot_from_mjmodel(model: mujoco.MjModel, name: str, min_joint_hops: int = 2) -> Robot:
+def robot_from_mjmodel(
+    model: mujoco.MjModel, name: str, min_joint_hops: int = 2, home_clearance: float = 0.02
+) -> Robot:
     """Build a `Robot` from a compiled MuJoCo model that follows docs/robot_models.md.
 
     Self-collision pairs are sphere pairs whose bodies are at least `min_joint_hops` joints apart and that
-    do not already overlap in the `home` keyframe (pairs that always touch would only add a constant cost).
+    are at least `home_clearance` apart in the `home` keyframe (pairs that touch there are neighbours by
+    design, and penalising them would only fight the robot's own geometry).
     """
     texts = _arm_texts(model)
     if not texts:
@@ -231,7 +234,7 @@ def robot_from_mjmodel(model: mujoco.MjModel, name: str, min_joint_hops: int = 2
             ba, bb = sphere_body[a], sphere_body[b]
             if ba == bb or _joint_hops(parent, has_joint, ba, bb) < min_joint_hops:
                 continue
-            if np.linalg.norm(centres[a] - centres[b]) < sphere_radius[a] + sphere_radius[b]:
+            if np.linalg.norm(centres[a] - centres[b]) < sphere_radius[a] + sphere_radius[b] + home_clearance:
                 continue
             pairs.append((a, b))
 

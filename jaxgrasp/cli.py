@@ -1,0 +1,129 @@
+"""The `jaxgrasp` command line: info, check, plan."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .errors import JaxgraspError
+
+
+def _info(args) -> int:
+    from .robots import load_robot
+
+    robot = load_robot(args.robot)
+    print(f"robot {robot.name}: {len(robot.arms)} arm(s), {robot.dof} planning joints, "
+          f"{robot.num_spheres} collision spheres, {int(robot.self_pairs.shape[0])} self-collision pairs")
+    for arm in robot.arms:
+        print(f"  arm {arm.name!r}: {arm.dof} joints, TCP site {arm.tcp_site}, "
+              f"{len(robot.spheres_of_bodies(arm.chain_bodies))} spheres")
+        for name, j in zip(arm.joint_names, arm.q_indices, strict=True):
+            print(f"    {name:24s} [{float(robot.q_min[j]):+.3f}, {float(robot.q_max[j]):+.3f}] rad")
+    return 0
+
+
+def _check(args) -> int:
+    from .planner import PlanOptions
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    PlanOptions.from_dict(scene.solver)
+    print(f"scene {scene.name!r}: robot {scene.robot}, n = {scene.steps} steps, {len(scene.blocks)} block(s), "
+          f"{len(scene.obstacles)} obstacle(s) ({len(scene.obstacle_spheres())} spheres), "
+          f"table {'at z = %.3f' % scene.table.height if scene.table else 'none'}")
+    for i, task in enumerate(scene.tasks):
+        hand = "".join(f", hand over to {h.arm} at {h.step}" for h in task.handovers)
+        print(f"  task {i}: {task.arm} picks {task.block} at step {task.pick_step}{hand}, "
+              f"placed at step {task.place_step}")
+    print("ok")
+    return 0
+
+
+def _plan(args) -> int:
+    import dataclasses
+
+    import jax
+
+    if args.dtype == "float64":
+        jax.config.update("jax_enable_x64", True)
+    from .planner import PlanningProblem, PlanOptions
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    if args.steps is not None:
+        scene = _with_steps(scene, args.steps)
+    options = PlanOptions.from_dict(scene.solver)
+    if args.max_iterations is not None:
+        options = dataclasses.replace(options, max_iterations=args.max_iterations)
+    out = Path(args.out)
+    problem = PlanningProblem(scene, options)
+    print(f"planning {scene.name}: {problem.layout.num_top} grasp variables, {problem.layout.pose_size} keyframe "
+          f"variables, {(scene.steps + 1) * problem.robot.dof} motion variables, {args.starts} start(s)")
+    result = problem.solve(starts=args.starts)
+    h = result.history
+    for i in range(len(h["objective"])):
+        print(f"  iter {i:3d}  objective {h['objective'][i]:.6e}  |grad| {h['grad_norm'][i]:.3e}  "
+              f"step {h['step_size'][i]:.3g}  inner {int(h['inner_iterations'][i])}")
+    print(f"status {result.status} after {result.iterations} iterations in {result.solve_time_s:.2f} s "
+          f"(compilation included); IK max {result.ik_position_error_mm.max():.3f} mm / "
+          f"{result.ik_angle_error_deg.max():.3f} deg; min clearance {1e3 * result.min_clearance:.1f} mm")
+    for g in result.grasps:
+        print(f"  grasp task {g['task']} ({g['arm']} on {g['block']}): x {g['x']:+.4f} y {g['y']:+.4f} "
+              f"theta {g['theta']:+.3f}")
+    out.mkdir(parents=True, exist_ok=True)
+    from .viz.outputs import write_plan_outputs
+
+    for path in write_plan_outputs(result, scene, out, render=not args.no_render):
+        print(f"wrote {path}")
+    return 0
+
+
+def _with_steps(scene, steps: int):
+    import dataclasses
+
+    from .errors import SceneError
+
+    if steps < 4:
+        raise SceneError(f"--steps {steps}: expected an integer >= 4")
+    scale = steps / scene.steps
+    tasks = []
+    for task in scene.tasks:
+        hand = tuple(dataclasses.replace(h, step=round(h.step * scale)) for h in task.handovers)
+        tasks.append(dataclasses.replace(task, pick_step=round(task.pick_step * scale),
+                                         place_step=round(task.place_step * scale), handovers=hand))
+    return dataclasses.replace(scene, steps=steps, tasks=tuple(tasks))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="jaxgrasp", description="Simultaneous grasp and motion planning.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="print a robot's arms, joints, limits and collision spheres")
+    p.add_argument("robot", help="ur5, yumi, or a path to an MJCF/URDF file")
+    p.set_defaults(run=_info)
+    p = sub.add_parser("check", help="validate a scene file and print a summary")
+    p.add_argument("scene")
+    p.set_defaults(run=_check)
+    p = sub.add_parser("plan", help="plan a scene and write plan.json and pictures")
+    p.add_argument("scene")
+    p.add_argument("--out", default="out/plan", help="output folder (default out/plan)")
+    p.add_argument("--starts", type=int, default=1, help="multi-start: initial guesses solved at once")
+    p.add_argument("--steps", type=int, default=None, help="override the scene's number of time steps")
+    p.add_argument("--max-iterations", type=int, default=None, help="top-level Newton iterations at most")
+    p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
+    p.add_argument("--no-render", action="store_true", help="skip the MuJoCo pictures")
+    p.set_defaults(run=_plan)
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except JaxgraspError as err:
+        print(f"jaxgrasp: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    sys.exit(main())

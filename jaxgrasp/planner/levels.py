@@ -1,0 +1,167 @@
+"""The three levels of the paper (eq. 4) as `multilevel.Level`s for one scene layout.
+
+- motion (bottom): x_motion `(n + 1, dof)`; O_motion = smooth + slow + limits + collision at every step.
+- pose (mid): x_pose, the keyframe configurations; O_pose = IK + limits + rest + keyframe collision.
+- grasp (top): x_top, grasps and handover poses; O_grasp = in-block penalty + the lower levels'
+  collision, smoothness, slowness, limits and IK terms on the re-solved trajectory (sec. IV-C).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..multilevel import BandedBlocks, BandedHessian, DenseHessian, Level, MultilevelProblem, NewtonOptions
+from ..robots import Robot
+from ..scene.grasp import in_block_penalty
+from . import terms
+from .layout import Layout, ProblemArrays
+from .options import PlanOptions, Weights
+
+
+@dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity: it holds arrays
+class PlannerLevels:
+    """Objectives of one layout; `params = (ProblemArrays, Weights)` is the traced argument."""
+
+    robot: Robot
+    layout: Layout
+
+    # ---- bottom: motion -------------------------------------------------------------------------------
+    def motion_step_residuals(self, q_i, step, x_top, params):
+        """Residuals r of one step's limit and collision terms (their sum of squares)."""
+        arrays, w = params
+        grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
+        q_min, q_max = arrays.q_min.astype(q_i.dtype), arrays.q_max.astype(q_i.dtype)
+        limit = jnp.sqrt(w.limits) * (jnp.maximum(q_i - q_max, 0.0) + jnp.minimum(q_i - q_min, 0.0))
+        collision = terms.step_residuals(self.robot, arrays, q_i, step, grasps, h_rot, h_pos, w)
+        return jnp.concatenate([limit, collision])
+
+    def motion_step_terms(self, q_i, step, x_top, params):
+        return jnp.sum(jnp.square(self.motion_step_residuals(q_i, step, x_top, params)))
+
+    def motion_terms(self, q, x_top, params) -> dict[str, jax.Array]:
+        arrays, w = params
+        steps = jnp.arange(q.shape[0])
+        grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
+        collision = jax.vmap(
+            lambda qi, s: terms.step_collision(self.robot, arrays, qi, s, grasps, h_rot, h_pos, w)
+        )(q, steps)
+        from ..objectives import slowness, smoothness
+
+        return dict(
+            smooth=w.smooth * smoothness(q),
+            slow=w.slow * slowness(q, arrays.velocity_weights.astype(q.dtype)),
+            limits=w.limits * terms.limits(arrays, q),
+            collision=jnp.sum(collision),
+        )
+
+    def motion_objective(self, x_motion, lowers, uppers, params):
+        x_pose, x_top = uppers
+        arrays, _ = params
+        q = terms.trajectory(arrays, x_motion, x_pose)
+        placeholder = 0.5 * jnp.sum(jnp.where(arrays.pinned, x_motion, 0.0) ** 2)
+        return sum(self.motion_terms(q, x_top, params).values()) + placeholder
+
+    def motion_blocks(self, x_motion, uppers, params, exact: bool) -> BandedBlocks:
+        """Time-step blocks of the motion Hessian: constant quadratic bands plus per-step collision/limits."""
+        x_pose, x_top = uppers
+        arrays, w = params
+        q = terms.trajectory(arrays, x_motion, x_pose)
+        T, dof = q.shape
+        n = T - 1
+        dtype = q.dtype
+        if exact:  # for the sensitivities: the true Hessian of each step's terms
+            per_step = jax.vmap(jax.hessian(self.motion_step_terms), in_axes=(0, 0, None, None))(
+                q, jnp.arange(T), x_top, params
+            )
+        else:  # for Newton: Gauss-Newton 2 J^T J of the step's residuals, positive semi-definite and cheaper
+            jac = jax.vmap(jax.jacfwd(self.motion_step_residuals), in_axes=(0, 0, None, None))(
+                q, jnp.arange(T), x_top, params
+            )
+            per_step = 2 * jnp.einsum("tri,trj->tij", jac, jac)
+        # Smoothness 2 n^3 L^T L (L: second differences) as three scalar bands.
+        band = _second_difference_bands(T).astype(dtype)
+        eye = jnp.eye(dof, dtype=dtype)
+        diag = w.smooth * 2 * n**3 * band[0][:, None, None] * eye + per_step
+        sub1 = w.smooth * 2 * n**3 * band[1][:, None, None] * eye
+        sub2 = w.smooth * 2 * n**3 * band[2][:, None, None] * eye
+        # Slowness n sum_i w_i (q_{i+1} - q_i)^2.
+        vw = 2 * n * w.slow * arrays.velocity_weights.astype(dtype)
+        diag = diag + jax.vmap(jnp.diag)(jnp.concatenate([vw, jnp.zeros((1, dof), dtype)]) +
+                                          jnp.concatenate([jnp.zeros((1, dof), dtype), vw]))
+        sub1 = sub1 - jax.vmap(jnp.diag)(jnp.concatenate([jnp.zeros((1, dof), dtype), vw]))
+        # Pinned entries are placeholders: their rows decouple with unit curvature.
+        free = (~arrays.pinned).astype(dtype)
+        free_prev1 = jnp.concatenate([jnp.zeros((1, dof), dtype), free[:-1]])
+        free_prev2 = jnp.concatenate([jnp.zeros((2, dof), dtype), free[:-2]])
+        diag = free[:, :, None] * diag * free[:, None, :] + jax.vmap(jnp.diag)(1 - free)
+        sub1 = free[:, :, None] * sub1 * free_prev1[:, None, :]
+        sub2 = free[:, :, None] * sub2 * free_prev2[:, None, :]
+        return BandedBlocks(diag, sub1, sub2)
+
+    # ---- mid: poses ------------------------------------------------------------------------------------
+    def pose_objective(self, x_pose, lowers, uppers, params):
+        (x_top,) = uppers
+        arrays, w = params
+        layout = self.layout
+        q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
+        grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
+        arms = jnp.asarray([k.arm for k in layout.keyframes])
+        steps = jnp.asarray([k.step for k in layout.keyframes])
+        sphere_masks = arrays.sphere_arm[None, :] == arms[:, None]
+        collision = jax.vmap(
+            lambda q, s, m: terms.step_collision(self.robot, arrays, q, s, grasps, h_rot, h_pos, w, sphere_mask=m)
+        )(q_kf, steps, sphere_masks)
+        rest = w.rest * jnp.sum((q_kf - arrays.q_home.astype(q_kf.dtype)) ** 2)
+        return (
+            w.ik * terms.keyframe_ik(self.robot, layout, arrays, x_pose, x_top, w)
+            + w.limits * terms.limits(arrays, q_kf)
+            + w.keyframe_collision * jnp.sum(collision)
+            + rest
+        )
+
+    # ---- top: grasps -----------------------------------------------------------------------------------
+    def grasp_terms(self, x_top, x_motion, x_pose, params) -> dict[str, jax.Array]:
+        arrays, w = params
+        grasps, _, _ = terms.split_top(self.layout, arrays, x_top)
+        q = terms.trajectory(arrays, x_motion, x_pose)
+        out = self.motion_terms(q, x_top, params)
+        out["ik"] = w.ik * terms.keyframe_ik(self.robot, self.layout, arrays, x_pose, x_top, w)
+        out["grasp"] = w.grasp * jnp.sum(jax.vmap(in_block_penalty, in_axes=(0, 0, None))(
+            grasps, arrays.block_half.astype(x_top.dtype), jnp.stack([w.grasp_margin, w.grasp_margin_y])))
+        handover = x_top[3 * self.layout.num_grasps :]
+        out["handover"] = w.handover_regularization * jnp.sum(handover**2)
+        return out
+
+    def grasp_objective(self, x_top, lowers, uppers, params):
+        x_motion, x_pose = lowers
+        return sum(self.grasp_terms(x_top, x_motion, x_pose, params).values())
+
+    def problem(self, options: PlanOptions) -> MultilevelProblem:
+        return MultilevelProblem((
+            Level(self.motion_objective, BandedHessian(self.motion_blocks),
+                  NewtonOptions(max_steps=options.max_motion_iterations), name="motion"),
+            Level(self.pose_objective, DenseHessian(), NewtonOptions(max_steps=options.max_pose_iterations),
+                  uses_lower=False, name="pose"),
+            Level(self.grasp_objective, DenseHessian(), NewtonOptions(max_steps=options.max_iterations),
+                  name="grasp"),
+        ))
+
+
+def tolerances(w: Weights):
+    return (w.tol_motion, w.tol_pose, w.tol_grasp)
+
+
+def _second_difference_bands(T: int) -> jnp.ndarray:
+    """Bands (diag, sub1, sub2) of L^T L for the (T-2, T) second-difference matrix L."""
+    L = np.zeros((T - 2, T))
+    for i in range(T - 2):
+        L[i, i : i + 3] = (1.0, -2.0, 1.0)
+    M = L.T @ L
+    diag = np.diag(M)
+    sub1 = np.concatenate([[0.0], np.diag(M, -1)])
+    sub2 = np.concatenate([[0.0, 0.0], np.diag(M, -2)])
+    return jnp.asarray(np.stack([diag, sub1, sub2]))

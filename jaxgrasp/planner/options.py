@@ -1,0 +1,77 @@
+"""Planner options: objective weights (traced: retuning never recompiles) and loop caps (static)."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from collections.abc import Mapping
+
+import jax
+
+from ..errors import SceneError
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Weights:
+    """Objective weights and tolerances; every field is a traced array leaf.
+
+    Units: configurations in rad, lengths in m. Motion terms are time-normalised (see objectives.motion).
+    """
+
+    smooth: float = 1.0  # O_smooth, squared joint acceleration integrated over the motion
+    slow: float = 1.0  # O_slow, squared joint velocity next to keyframes
+    limits: float = 1e4  # joint-limit barriers B+ / B- (per rad^2)
+    collision: float = 1e4  # sphere-pair penetration B-_margin (per m^2, per step)
+    collision_margin: float = 0.01  # m: pairs closer than this are penalised
+    ik: float = 1e5  # ||K(q) - T(p)||^2 (per m^2)
+    ik_rotation_scale: float = 0.1  # m per unit of ||R - R_t||_F
+    grasp: float = 1e5  # in-block penalty O_grasp (per m^2)
+    grasp_margin: float = 0.012  # m: keeps the finger pads inside the block side along x
+    grasp_margin_y: float = 0.002  # m: the same along y (the grasp depth)
+    rest: float = 1e-3  # pulls keyframe configurations to home, resolving IK redundancy
+    keyframe_collision: float = 1.0  # factor on the collision weight at keyframes (mid level)
+    handover_regularization: float = 1e-4  # keeps handover poses near their initial guess
+    tol_motion: float = 1e-7  # gradient-norm tolerances, bottom to top
+    tol_pose: float = 1e-7
+    tol_grasp: float = 1e-4
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanOptions:
+    """Everything a plan can be tuned with. `weights` is traced; the caps and counts are static."""
+
+    weights: Weights = Weights()
+    max_iterations: int = 30  # top level (grasp) Newton iterations
+    max_pose_iterations: int = 40
+    max_motion_iterations: int = 40
+    contact_window: int = 1  # steps around a pick/place/handover where the gripper may touch its block
+    seed: int = 0  # multi-start perturbations
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, object], where: str = "solver") -> PlanOptions:
+        """Options from a flat mapping (a scene's `[solver]` table): weight names or the fields above."""
+        weight_names = {f.name for f in dataclasses.fields(Weights)}
+        static_names = {f.name for f in dataclasses.fields(cls)} - {"weights"}
+        weights, static = {}, {}
+        for key, value in values.items():
+            if key in weight_names:
+                if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+                    raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
+                weights[key] = float(value)
+            elif key in static_names:
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative integer")
+                static[key] = value
+            else:
+                known = sorted(weight_names | static_names)
+                close = difflib.get_close_matches(key, known, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else f"; known options: {', '.join(known)}"
+                raise SceneError(f"{where}.{key}: unknown solver option{hint}")
+        return cls(weights=Weights(**weights), **static)
+
+    def replace(self, **changes) -> PlanOptions:
+        weight_names = {f.name for f in dataclasses.fields(Weights)}
+        w = {k: v for k, v in changes.items() if k in weight_names}
+        rest = {k: v for k, v in changes.items() if k not in weight_names}
+        return dataclasses.replace(self, weights=dataclasses.replace(self.weights, **w), **rest)

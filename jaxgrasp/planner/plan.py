@@ -1,0 +1,209 @@
+"""The public planning API: scene -> problem -> one jitted (multi-start) solve -> `PlanResult`."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..robots import Robot, load_robot
+from ..scene import Scene, load_scene
+from ..scene.rotations import quat_from_matrix
+from .layout import Layout, ProblemArrays, build_problem
+from .levels import PlannerLevels, tolerances
+from .options import PlanOptions, Weights
+from .result import STATUS_NAMES, PlanResult, feasible
+from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
+from . import terms
+
+_LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
+
+
+def _levels(robot: Robot, layout: Layout) -> PlannerLevels:
+    # One PlannerLevels per (robot, layout): jit caches by its identity, so a scene that only moves
+    # obstacles or targets reuses the compiled solve.
+    key = (id(robot), layout)
+    if key not in _LEVELS:
+        _LEVELS[key] = PlannerLevels(robot, layout)
+    return _LEVELS[key]
+
+
+class PlanningProblem:
+    """A scene analysed for planning: layout, arrays and the three levels.
+
+    Besides `solve`, it exposes the top-level objective with the lower levels re-solved and its exact total
+    gradient, for checking derivatives or plotting the objective over grasps.
+    """
+
+    def __init__(self, scene: Scene | str, options: PlanOptions | None = None):
+        self.scene = load_scene(scene) if isinstance(scene, str) else scene
+        base = PlanOptions.from_dict(self.scene.solver) if self.scene.solver else PlanOptions()
+        self.options = options if options is not None else base
+        self.robot = load_robot(self.scene.robot)
+        self.layout, self.arrays = build_problem(self.scene, self.robot, self.options)
+        self.levels = _levels(self.robot, self.layout)
+        # Weights are traced; only the caps and counts are static.
+        self.static_options = dataclasses.replace(self.options, weights=Weights())
+
+    @property
+    def weights(self) -> Weights:
+        return jax.tree.map(lambda v: jnp.asarray(v, dtype=self.arrays.q_home.dtype), self.options.weights)
+
+    @property
+    def x_top_init(self) -> jax.Array:
+        return self.arrays.x_top_init
+
+    # -- derivatives of the top level -------------------------------------------------------------------
+    def top_objective(self, x_top: jax.Array) -> jax.Array:
+        """O_grasp(x_top) with the pose and motion levels re-solved (warm-started from the initial guess)."""
+        return _top_objective(self.levels, self.static_options, self.arrays, self.weights, x_top)
+
+    def top_gradient(self, x_top: jax.Array) -> jax.Array:
+        """Exact total gradient dO_grasp/dx_top through the re-solved lower levels (implicit sensitivities)."""
+        return _top_gradient(self.levels, self.static_options, self.arrays, self.weights, x_top)
+
+    def lower_solution(self, x_top: jax.Array):
+        """(x_motion, x_pose) re-solved for x_top (differentiable)."""
+        return _lower_solution(self.levels, self.static_options, self.arrays, self.weights, x_top)
+
+    # -- solving ----------------------------------------------------------------------------------------
+    def start_guesses(self, starts: int) -> jax.Array:
+        """`(starts, num_top)` initial guesses: the default first, then seeded perturbations."""
+        x0 = np.asarray(self.x_top_init)
+        rng = np.random.default_rng(self.options.seed)
+        half = np.asarray(self.arrays.block_half)
+        guesses = [x0]
+        for _ in range(starts - 1):
+            x = x0.copy()
+            g = self.layout.num_grasps
+            grasps = x[: 3 * g].reshape(g, 3)
+            grasps[:, :2] += rng.uniform(-0.6, 0.6, size=(g, 2)) * half
+            grasps[:, 2] += rng.uniform(-0.3, 0.3, size=g)
+            h = x[3 * g :].reshape(-1, 6)
+            h[:, :3] += rng.normal(0, 0.03, size=h[:, :3].shape)
+            h[:, 3:] += rng.normal(0, 0.2, size=h[:, 3:].shape)
+            guesses.append(x)
+        return jnp.asarray(np.stack(guesses))
+
+    def solve(self, starts: int = 1, x_top0: jax.Array | None = None, warm: PlanResult | None = None) -> PlanResult:
+        """Plan with `starts` initial guesses solved at once (vmap); returns the best.
+
+        `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
+        """
+        t0 = time.perf_counter()
+        if warm is not None:
+            x_top0 = jnp.asarray(warm.x_top)[None]
+            x_pose0 = jnp.asarray(warm.x_pose)[None]
+            x_motion0 = jnp.asarray(warm.trajectory)[None]
+            out = jax.vmap(lambda t, p, m: solve_core(self.levels, self.static_options, self.arrays, self.weights,
+                                                       t, p, m))(x_top0, x_pose0, x_motion0)
+        else:
+            guesses = self.start_guesses(starts) if x_top0 is None else jnp.atleast_2d(jnp.asarray(x_top0))
+            x_pose0 = home_pose(self.layout, self.arrays)
+            out = jax.vmap(lambda t: solve_core(self.levels, self.static_options, self.arrays, self.weights,
+                                                 t, x_pose0))(guesses)
+        out = jax.tree.map(np.asarray, out)
+        return self._result(out, time.perf_counter() - t0)
+
+    def _result(self, out: SolveOutput, elapsed: float) -> PlanResult:
+        k = out.objective.shape[0]
+        feas = np.array([feasible(1e3 * out.ik_position_error[i], np.degrees(out.ik_angle_error[i]),
+                                  out.clearance[i].min()) for i in range(k)])
+        score = np.where(np.isfinite(out.objective), out.objective, np.inf) + np.where(feas, 0.0, 1e12)
+        best = int(np.argmin(score))
+        o = jax.tree.map(lambda a: a[best], out)
+        statuses = [_status(int(out.status[i]), bool(feas[i])) for i in range(k)]
+        layout, scene, robot = self.layout, self.scene, self.robot
+        grasps, h_rot, h_pos = (np.asarray(a) for a in terms.split_top(layout, self.arrays, jnp.asarray(o.x_top)))
+        n_it = int(o.iterations) + 1
+        offset, keyframes = 0, []
+        for kf in layout.keyframes:
+            size = len(layout.arm_joints[kf.arm])
+            keyframes.append(dict(arm=robot.arms[kf.arm].name, step=kf.step, kind=kf.kind, task=kf.task,
+                                  q=o.x_pose[offset : offset + size]))
+            offset += size
+        handovers, h = [], 0
+        for t, task in enumerate(scene.tasks):
+            for ho in task.handovers:
+                handovers.append(dict(task=t, block=task.block, step=ho.step, to_arm=ho.arm,
+                                      position=h_pos[h], quat=quat_from_matrix(h_rot[h])))
+                h += 1
+        return PlanResult(
+            scene=scene.name, robot=robot.name, status=statuses[best], solver_status=STATUS_NAMES[int(o.status)],
+            grasps=[dict(task=t, block=scene.tasks[t].block, arm=robot.arms[a].name, x=float(g[0]), y=float(g[1]),
+                         theta=float(g[2])) for (t, a), g in zip(layout.grasp_owner, grasps, strict=True)],
+            handovers=handovers, keyframes=keyframes, joint_names=list(robot.joint_names),
+            trajectory=o.trajectory, objective=float(o.objective), iterations=int(o.iterations),
+            history=dict(objective=o.history.objective[:n_it], grad_norm=o.history.grad_norm[:n_it],
+                         step_size=o.history.step_size[:n_it], inner_iterations=o.history.lower_iterations[:n_it]),
+            costs={name: float(v) for name, v in o.costs.items()},
+            ik_position_error_mm=1e3 * o.ik_position_error, ik_angle_error_deg=np.degrees(o.ik_angle_error),
+            clearance=o.clearance, solve_time_s=elapsed,
+            starts=dict(objectives=out.objective, statuses=statuses, best=best),
+            x_top=o.x_top, x_pose=o.x_pose,
+        )
+
+
+def _status(solver_status: int, is_feasible: bool) -> str:
+    return STATUS_NAMES[solver_status] if is_feasible else "infeasible"
+
+
+def plan(scene: Scene | str, options: PlanOptions | None = None, starts: int = 1) -> PlanResult:
+    """Plan grasps, keyframe configurations and trajectories for a scene (a `Scene` or a TOML path)."""
+    return PlanningProblem(scene, options).solve(starts=starts)
+
+
+def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None = None) -> PlanResult:
+    """Re-solve a changed scene (same tasks, moved obstacles or targets) warm-started from `previous`."""
+    return PlanningProblem(scene, options).solve(warm=previous)
+
+
+# -- jitted derivative helpers ------------------------------------------------------------------------------
+def _warm(levels, options, arrays, weights, x_top):
+    x_motion, x_pose = lower_warm_start(levels, options, arrays, weights, jax.lax.stop_gradient(x_top),
+                                        home_pose(levels.layout, arrays))
+    return x_motion, x_pose
+
+
+def _top_objective_impl(levels, options, arrays, weights, x_top):
+    problem = levels.problem(options)
+    warm = _warm(levels, options, arrays, weights, x_top)
+    return problem.reduced_objective(2, x_top, warm, (), (arrays, weights), tolerances(weights))
+
+
+_top_objective = jax.jit(_top_objective_impl, static_argnums=(0, 1))
+_top_gradient = jax.jit(jax.jacfwd(_top_objective_impl, argnums=4), static_argnums=(0, 1))
+
+
+def _lower_solution_impl(levels, options, arrays, weights, x_top):
+    problem = levels.problem(options)
+    warm = _warm(levels, options, arrays, weights, x_top)
+    return problem.lower_solution(2, x_top, warm, (), (arrays, weights), tolerances(weights))
+
+
+_lower_solution = jax.jit(_lower_solution_impl, static_argnums=(0, 1))
+
+
+def block_trajectories(problem: PlanningProblem, result: PlanResult) -> tuple[np.ndarray, np.ndarray]:
+    """World poses of every block at every step of a plan: rotations `(T, B, 3, 3)`, positions `(T, B, 3)`."""
+    return tuple(np.asarray(a) for a in _block_poses(problem.levels, problem.arrays, jnp.asarray(result.x_top),
+                                                     jnp.asarray(result.trajectory)))
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _block_poses(levels: PlannerLevels, arrays: ProblemArrays, x_top, q):
+    from ..robots.kinematics import tcp_and_spheres
+
+    grasps, h_rot, h_pos = terms.split_top(levels.layout, arrays, x_top)
+
+    def at_step(q_i, step):
+        r_tcp, p_tcp, _ = tcp_and_spheres(levels.robot, q_i)
+        data = (arrays.block_mode[step], arrays.block_rot[step], arrays.block_pos[step], arrays.block_arm[step],
+                arrays.block_grasp[step], arrays.block_handover[step])
+        return terms.block_poses(arrays, data, grasps, h_rot, h_pos, r_tcp, p_tcp)
+
+    return jax.vmap(at_step)(q, jnp.arange(q.shape[0]))

@@ -1,0 +1,82 @@
+"""`PlanResult`: what a plan returns, in numpy and plain Python, with JSON output."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+STATUS_NAMES = {0: "converged", 1: "max_iterations", 2: "lower_level_not_converged", 3: "line_search_failed",
+                4: "nonfinite"}
+IK_POSITION_TOLERANCE_MM = 1.0
+IK_ANGLE_TOLERANCE_DEG = 1.0
+PENETRATION_TOLERANCE_M = 1e-4
+
+
+@dataclasses.dataclass
+class PlanResult:
+    """A plan: grasps, keyframes, trajectory, convergence history and diagnostics.
+
+    `status` is one of converged, max_iterations, lower_level_not_converged, line_search_failed, nonfinite,
+    or infeasible (the solver stopped but an IK residual exceeds 1 mm / 1 degree or spheres penetrate).
+    """
+
+    scene: str
+    robot: str
+    status: str
+    solver_status: str
+    grasps: list[dict]  # task, block, arm, x, y, theta
+    handovers: list[dict]  # task, step, position, quat
+    keyframes: list[dict]  # arm, step, kind, task, q
+    joint_names: list[str]
+    trajectory: np.ndarray  # (n + 1, dof)
+    objective: float
+    iterations: int
+    history: dict[str, np.ndarray]  # objective, grad_norm, step_size, inner_iterations per top iteration
+    costs: dict[str, float]
+    ik_position_error_mm: np.ndarray  # (keyframes,)
+    ik_angle_error_deg: np.ndarray
+    clearance: np.ndarray  # (n + 1,) smallest sphere clearance per step, m
+    solve_time_s: float
+    starts: dict  # objectives, statuses, best
+    x_top: np.ndarray = dataclasses.field(repr=False)
+    x_pose: np.ndarray = dataclasses.field(repr=False)
+
+    @property
+    def min_clearance(self) -> float:
+        return float(np.min(self.clearance))
+
+    @property
+    def feasible(self) -> bool:
+        return feasible(self.ik_position_error_mm, self.ik_angle_error_deg, self.min_clearance)
+
+    def to_dict(self) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = _plain(value)
+        out["min_clearance"] = self.min_clearance
+        out["feasible"] = self.feasible
+        return out
+
+    def save_json(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+
+
+def feasible(ik_mm, ik_deg, min_clearance) -> bool:
+    return bool(np.max(ik_mm, initial=0) <= IK_POSITION_TOLERANCE_MM and np.max(ik_deg, initial=0)
+                <= IK_ANGLE_TOLERANCE_DEG and min_clearance >= -PENETRATION_TOLERANCE_M)
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return np.where(np.isfinite(value), value, None).tolist() if value.dtype.kind == "f" else value.tolist()
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

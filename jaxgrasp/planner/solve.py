@@ -1,0 +1,129 @@
+"""One jitted solve: (problem arrays, weights, initial grasp guess) -> solution and diagnostics."""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..multilevel import DenseHessian, History, NewtonOptions, newton
+from ..robots.kinematics import tcp_and_spheres
+from ..objectives import rotation_angle
+from . import terms
+from .layout import Layout, ProblemArrays
+from .levels import PlannerLevels, tolerances
+from .options import PlanOptions, Weights
+
+
+class SolveOutput(NamedTuple):
+    """Everything one solve returns (arrays; a leading axis per start under vmap)."""
+
+    x_top: jax.Array
+    x_pose: jax.Array
+    trajectory: jax.Array  # (n + 1, dof)
+    objective: jax.Array
+    status: jax.Array  # multilevel.Status of the top level
+    iterations: jax.Array
+    grad_norm: jax.Array
+    lower_ok: jax.Array
+    history: History
+    costs: dict[str, jax.Array]
+    ik_position_error: jax.Array  # (Kf,) m
+    ik_angle_error: jax.Array  # (Kf,) rad
+    clearance: jax.Array  # (n + 1,) smallest active clearance per step, m
+
+
+def interpolation_matrices(layout: Layout) -> list[np.ndarray]:
+    """Per arm, M `(n + 1, K_arm)` so that M @ X_arm linearly interpolates the arm's keyframes in time."""
+    T = layout.num_steps + 1
+    out = []
+    for a in range(len(layout.arm_joints)):
+        kfs = layout.keyframes_of_arm(a)
+        steps = np.array([layout.keyframes[k].step for k in kfs])
+        m = np.zeros((T, len(kfs)))
+        for i in range(T):
+            if len(kfs) == 0:
+                continue
+            right = np.searchsorted(steps, i)
+            if right == 0:
+                m[i, 0] = 1
+            elif right == len(kfs):
+                m[i, -1] = 1
+            else:
+                s0, s1 = steps[right - 1], steps[right]
+                t = (i - s0) / (s1 - s0)
+                m[i, right - 1], m[i, right] = 1 - t, t
+        out.append(m)
+    return out
+
+
+def initial_motion(layout: Layout, arrays: ProblemArrays, x_pose: jax.Array) -> jax.Array:
+    """Keyframes joined by straight lines in joint space (arms without keyframes stay home)."""
+    q = jnp.broadcast_to(arrays.q_home.astype(x_pose.dtype), (layout.num_steps + 1, layout.dof))
+    offset = 0
+    for a, m in enumerate(interpolation_matrices(layout)):
+        joints = np.array(layout.arm_joints[a])
+        k = m.shape[1]
+        if k:
+            block = x_pose[offset : offset + k * len(joints)].reshape(k, len(joints))
+            q = q.at[:, joints].set(jnp.asarray(m, x_pose.dtype) @ block)
+        offset += k * len(joints)
+    return q
+
+
+def home_pose(layout: Layout, arrays: ProblemArrays) -> jax.Array:
+    return jnp.concatenate([arrays.q_home[jnp.asarray(layout.arm_joints[k.arm])] for k in layout.keyframes])
+
+
+def lower_warm_start(levels: PlannerLevels, options: PlanOptions, arrays: ProblemArrays, weights: Weights,
+                     x_top: jax.Array, x_pose0: jax.Array):
+    """Warm starts for the lower levels: keyframes solved for x_top, joined by straight lines."""
+    params = (arrays, weights)
+    pose_level = levels.problem(options).levels[1]
+    no_lower = newton.LowerReport(jnp.bool_(True), jnp.int32(0))
+    x_pose, _, _ = newton.newton_minimize(
+        lambda x, aux: (pose_level.objective(x, (), (x_top,), params), aux, no_lower),
+        lambda x, aux: DenseHessian().newton_system(pose_level.objective, None, x, (), (x_top,), params),
+        x_pose0, (), weights.tol_pose, NewtonOptions(max_steps=options.max_pose_iterations),
+    )
+    return initial_motion(levels.layout, arrays, x_pose), x_pose
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def solve_core(levels: PlannerLevels, options: PlanOptions, arrays: ProblemArrays, weights: Weights,
+               x_top0: jax.Array, x_pose0: jax.Array, x_motion0: jax.Array | None = None) -> SolveOutput:
+    """Solve the trilevel problem from a grasp guess `x_top0` and keyframe guess `x_pose0` (pure, vmappable).
+
+    Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines.
+    """
+    layout = levels.layout
+    params = (arrays, weights)
+    tols = tolerances(weights)
+    problem = levels.problem(options)
+    if x_motion0 is None:
+        x_motion0, x_pose0 = lower_warm_start(levels, options, arrays, weights, x_top0, x_pose0)
+    sol = problem.solve(x_top0, (x_motion0, x_pose0), params, tols)
+    x_motion, x_pose, x_top = sol.xs
+    q = terms.trajectory(arrays, x_motion, x_pose)
+    costs = levels.grasp_terms(x_top, x_motion, x_pose, params)
+    # Diagnostics.
+    q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
+    r_t, p_t = terms.keyframe_targets(layout, arrays, x_top)
+    r_tcp, p_tcp, _ = jax.vmap(lambda qk: tcp_and_spheres(levels.robot, qk))(q_kf)
+    arms = jnp.asarray([k.arm for k in layout.keyframes])
+    idx = jnp.arange(len(layout.keyframes))
+    pos_err = jnp.linalg.norm(p_tcp[idx, arms] - p_t, axis=-1)
+    ang_err = rotation_angle(r_tcp[idx, arms], r_t)
+    grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
+    clearance = jax.vmap(lambda qi, s: terms.min_clearance(levels.robot, arrays, qi, s, grasps, h_rot, h_pos))(
+        q, jnp.arange(q.shape[0])
+    )
+    return SolveOutput(
+        x_top=x_top, x_pose=x_pose, trajectory=q, objective=sol.stats.objective, status=sol.stats.status,
+        iterations=sol.stats.iterations, grad_norm=sol.stats.grad_norm, lower_ok=sol.lower_ok,
+        history=sol.stats.history, costs=costs, ik_position_error=pos_err, ik_angle_error=ang_err,
+        clearance=clearance,
+    )

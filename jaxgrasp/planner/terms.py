@@ -1,0 +1,169 @@
+"""The planner's objective terms on decoded variables: trajectory, block poses, per-step collision, IK.
+
+Variables: x_top = (grasps (G, 3), handover poses (H, 6) = position + rotation vector), x_pose = keyframe
+configurations (arm-major, see `Layout.keyframes`), x_motion = the trajectory `(n + 1, dof)` whose entries
+pinned by keyframes are placeholders (the keyframe values replace them).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from ..objectives import joint_limits, plane_clearance, pose_error, sphere_clearance
+from ..robots import Robot
+from ..robots.kinematics import tcp_and_spheres
+from ..scene.grasp import block_in_tcp, grasp_pose
+from .layout import CARRIED, HANDOVER, Layout, ProblemArrays
+from .options import Weights
+
+
+def exp_so3(omega: jax.Array) -> jax.Array:
+    """Rotation matrix of a rotation vector `(3,)`, smooth at 0 (Taylor branch for small angles)."""
+    theta_sq = jnp.sum(omega**2)
+    small = theta_sq < 1e-8
+    safe = jnp.where(small, 1.0, theta_sq)
+    theta = jnp.sqrt(safe)
+    a = jnp.where(small, 1 - theta_sq / 6, jnp.sin(theta) / theta)
+    b = jnp.where(small, 0.5 - theta_sq / 24, (1 - jnp.cos(theta)) / safe)
+    k = jnp.stack([jnp.stack([0 * omega[0], -omega[2], omega[1]]), jnp.stack([omega[2], 0 * omega[0], -omega[0]]),
+                   jnp.stack([-omega[1], omega[0], 0 * omega[0]])])
+    return jnp.eye(3, dtype=omega.dtype) + a * k + b * (k @ k)
+
+
+def split_top(layout: Layout, arrays: ProblemArrays, x_top: jax.Array):
+    """Grasps `(G, 3)` and handover block poses: rotations `(H, 3, 3)`, positions `(H, 3)`."""
+    grasps = x_top[: 3 * layout.num_grasps].reshape(layout.num_grasps, 3)
+    h = x_top[3 * layout.num_grasps :].reshape(layout.num_handovers, 6)
+    rots = jax.vmap(exp_so3)(h[:, 3:]) @ arrays.handover_rot_ref if layout.num_handovers else arrays.handover_rot_ref
+    return grasps, rots, arrays.handover_pos_ref + h[:, :3]
+
+
+def trajectory(arrays: ProblemArrays, x_motion: jax.Array, x_pose: jax.Array) -> jax.Array:
+    """The full trajectory `(n + 1, dof)`: keyframe values where pinned, x_motion elsewhere."""
+    pinned_values = jnp.zeros_like(x_motion).at[arrays.pin_step, arrays.pin_joint].set(x_pose)
+    return jnp.where(arrays.pinned, pinned_values, x_motion)
+
+
+def keyframe_configurations(layout: Layout, arrays: ProblemArrays, x_pose: jax.Array) -> jax.Array:
+    """Full configurations `(Kf, dof)` of the keyframes: the keyframe arm's joints from x_pose, the rest home."""
+    rows, offset = [], 0
+    for k in layout.keyframes:
+        joints = jnp.asarray(layout.arm_joints[k.arm])
+        rows.append(arrays.q_home.at[joints].set(x_pose[offset : offset + len(joints)]))
+        offset += len(joints)
+    return jnp.stack(rows)
+
+
+def keyframe_targets(layout: Layout, arrays: ProblemArrays, x_top: jax.Array):
+    """TCP targets T(p) `(Kf, 3, 3)`, `(Kf, 3)`: block pose (given or handover variable) times T_block_tcp."""
+    grasps, h_rot, h_pos = split_top(layout, arrays, x_top)
+    rots, poss = [], []
+    for i, k in enumerate(layout.keyframes):
+        r_b, p_b = (h_rot[k.handover], h_pos[k.handover]) if k.handover >= 0 else (arrays.kf_rot[i], arrays.kf_pos[i])
+        r, p = grasp_pose(r_b, p_b, grasps[k.grasp])
+        rots.append(r)
+        poss.append(p)
+    return jnp.stack(rots), jnp.stack(poss)
+
+
+def keyframe_ik(robot: Robot, layout: Layout, arrays: ProblemArrays, x_pose, x_top, w: Weights) -> jax.Array:
+    """sum_k ||K(q_k) - T_k(p)||^2 over all keyframes (O_IK)."""
+    q_kf = keyframe_configurations(layout, arrays, x_pose)
+    r_t, p_t = keyframe_targets(layout, arrays, x_top)
+    r_tcp, p_tcp, _ = jax.vmap(lambda q: tcp_and_spheres(robot, q))(q_kf)
+    arms = jnp.asarray([k.arm for k in layout.keyframes])
+    idx = jnp.arange(len(layout.keyframes))
+    return pose_error(r_tcp[idx, arms], p_tcp[idx, arms], r_t, p_t, w.ik_rotation_scale)
+
+
+def block_poses(arrays: ProblemArrays, step_data, grasps, h_rot, h_pos, r_tcp, p_tcp):
+    """World poses of every block `(B, 3, 3)`, `(B, 3)` at one step: static, carried, or at a handover."""
+    mode, r_static, p_static, arm, grasp, handover = step_data
+    r_tb, p_tb = jax.vmap(block_in_tcp)(grasps[grasp])
+    r_carried = r_tcp[arm] @ r_tb
+    p_carried = p_tcp[arm] + jnp.einsum("bij,bj->bi", r_tcp[arm], p_tb)
+    if h_rot.shape[0]:
+        r_hand, p_hand = h_rot[handover], h_pos[handover]
+    else:
+        r_hand, p_hand = r_static, p_static
+    sel = lambda carried, hand, static, m: jnp.where(  # noqa: E731
+        m == CARRIED, carried, jnp.where(m == HANDOVER, hand, static)
+    )
+    return sel(r_carried, r_hand, r_static, mode[:, None, None]), sel(p_carried, p_hand, p_static, mode[:, None])
+
+
+def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
+    """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs."""
+    r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
+    radii = robot.sphere_radius.astype(q.dtype)
+    step_data = (arrays.block_mode[step], arrays.block_rot[step], arrays.block_pos[step], arrays.block_arm[step],
+                 arrays.block_grasp[step], arrays.block_handover[step])
+    r_b, p_b = block_poses(arrays, step_data, grasps, h_rot, h_pos, r_tcp, p_tcp)
+    block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
+    block_radii = arrays.block_sphere_radius.astype(q.dtype)
+    valid = arrays.block_sphere_valid
+    moves = arrays.sphere_moves
+    block_moving = arrays.block_env_active[step]
+    obs_c, obs_r = arrays.obstacles[:, :3].astype(q.dtype), arrays.obstacles[:, 3].astype(q.dtype)
+    table = arrays.table_height.astype(q.dtype)
+    pairs = []
+    # robot - obstacles, robot - table
+    pairs.append((sphere_clearance(centres[:, None], radii[:, None], obs_c[None], obs_r[None]),
+                  jnp.broadcast_to(moves[:, None], (radii.shape[0], obs_r.shape[0]))))
+    pairs.append((plane_clearance(centres, radii, table), arrays.robot_table_active[step] & arrays.has_table))
+    # robot - blocks (the holding gripper excluded around its contact)
+    rb = sphere_clearance(centres[:, None, None], radii[:, None, None], block_centres[None], block_radii[None])
+    pairs.append((rb, arrays.robot_block_active[step][:, :, None] & valid[None]))
+    # carried blocks - obstacles, table, other blocks
+    bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
+    pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
+    pairs.append((plane_clearance(block_centres, block_radii, table), block_moving[:, None] & valid & arrays.has_table))
+    bb = sphere_clearance(block_centres[:, :, None, None], block_radii[:, :, None, None],
+                          block_centres[None, None], block_radii[None, None])
+    bb_active = arrays.block_block_active[step][:, None, :, None] & valid[:, :, None, None] & valid[None, None]
+    pairs.append((bb, bb_active))
+    # robot self-collision (includes arm - arm)
+    i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
+    pairs.append((sphere_clearance(centres[i], radii[i], centres[j], radii[j]), jnp.ones(i.shape, bool)))
+    return pairs
+
+
+def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None) -> jax.Array:
+    """Collision residuals r at one step, flattened: O_collision = sum r^2, r = sqrt(w) max(0, margin - d).
+
+    The least-squares form gives the Gauss-Newton Hessian 2 J^T J that the motion level's Newton uses.
+    """
+    out = []
+    for k, (clearance, active) in enumerate(step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)):
+        if sphere_mask is not None:
+            active = active & _robot_mask(k, sphere_mask, robot, clearance.shape)
+        out.append(jnp.where(active, jnp.maximum(w.collision_margin - clearance, 0.0), 0.0).ravel())
+    return jnp.sqrt(w.collision) * jnp.concatenate(out)
+
+
+def step_collision(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
+    """O_collision at one step: sum of B-_margin(d) = max(0, margin - d)^2 over the active sphere pairs."""
+    return jnp.sum(jnp.square(step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w, sphere_mask)))
+
+
+def _robot_mask(k, sphere_mask, robot, shape):
+    """Restrict pair groups to the given robot spheres (mid level: one arm alone, no carried blocks)."""
+    if k in (0, 1):
+        return sphere_mask.reshape(sphere_mask.shape + (1,) * (len(shape) - 1))
+    if k == 2:
+        return sphere_mask[:, None, None]
+    if k == 6:
+        i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
+        return sphere_mask[i] & sphere_mask[j]
+    return jnp.zeros(shape, bool)  # carried-block groups: their holders are not known at this level
+
+
+def min_clearance(robot, arrays, q, step, grasps, h_rot, h_pos):
+    """Smallest active clearance (m) at one step (+inf if nothing is active)."""
+    return jnp.min(jnp.stack([jnp.min(jnp.where(a, c, jnp.inf)) for c, a in
+                              step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)]))
+
+
+def limits(arrays: ProblemArrays, q):
+    return joint_limits(q, arrays.q_min.astype(q.dtype), arrays.q_max.astype(q.dtype))
