@@ -1,0 +1,131 @@
+"""The `jaxgrasp` command line, in process (`main(argv)`) and once as the installed console script.
+
+`plan` is not run here (slow; tested with the planner).
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import jaxgrasp.robots  # noqa: F401  (imported first: MuJoCo's import-time notes stay out of capsys)
+from jaxgrasp.cli import main
+
+SCENES = sorted((Path(__file__).resolve().parent.parent / "assets" / "scenes").glob("*.toml"))
+UR5_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+SCENE = """\
+name = "tiny"
+robot = "ur5"
+steps = {steps}
+
+[[blocks]]
+name = "b1"
+size = [0.118, 0.023, 0.016]
+position = [0.45, -0.25, 0.0115]
+
+[[tasks]]
+arm = "arm"
+block = "b1"
+pick_step = 0
+place_step = 8
+place_position = [0.45, 0.25, 0.0115]
+{solver}
+"""
+
+
+def _error_line(capsys) -> str:
+    """The single stderr line of a failed command (and no stdout, no traceback)."""
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("jaxgrasp: error: ")
+    return lines[0]
+
+
+def test_info_ur5(capsys):
+    assert main(["info", "ur5"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("robot ur5: 1 arm(s), 6 planning joints")
+    assert "arm 'arm': 6 joints" in out
+    joint_lines = [line.split()[0] for line in out.splitlines() if line.endswith(" rad")]
+    assert tuple(joint_lines) == UR5_JOINTS
+    assert "[-6.283, +6.283] rad" in out  # the shoulder pan range of the MJCF
+
+
+def test_info_yumi_two_arms_of_seven_joints(capsys):
+    assert main(["info", "yumi"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("robot yumi: 2 arm(s), 14 planning joints")
+    assert "arm 'right': 7 joints" in out and "arm 'left': 7 joints" in out
+    joint_lines = [line.split()[0] for line in out.splitlines() if line.endswith(" rad")]
+    order = (1, 2, 7, 3, 4, 5, 6)
+    assert joint_lines == [f"yumi_joint_{i}_{s}" for s in "rl" for i in order]
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.stem)
+def test_check_bundled_scenes(capsys, scene):
+    assert main(["check", str(scene)]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith(f"scene {scene.stem!r}: robot ")
+    assert out.splitlines()[-1] == "ok" and err == ""
+
+
+def test_bundled_scenes_found():
+    assert len(SCENES) == 6
+
+
+def test_info_unknown_robot(capsys):
+    assert main(["info", "panda"]) == 2
+    line = _error_line(capsys)
+    assert "unknown robot 'panda'" in line and "ur5" in line and "yumi" in line
+
+
+def test_check_missing_scene(capsys, tmp_path):
+    path = tmp_path / "absent.toml"
+    assert main(["check", str(path)]) == 2
+    assert "absent.toml: no such scene file" in _error_line(capsys)
+
+
+def test_check_valid_scene_written_here(capsys, tmp_path):
+    """The scene template below is valid, so the failures that follow come from one bad field."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(SCENE.format(steps=8, solver=""))
+    assert main(["check", str(path)]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "ok"
+
+
+def test_check_bad_field(capsys, tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(SCENE.format(steps='"eight"', solver=""))
+    assert main(["check", str(path)]) == 2
+    line = _error_line(capsys)
+    assert 'tiny.toml: steps = "eight": expected an integer' in line
+
+
+def test_check_unknown_solver_option_suggests_the_name(capsys, tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(SCENE.format(steps=8, solver="[solver]\nmax_iteration = 3\n"))
+    assert main(["check", str(path)]) == 2
+    line = _error_line(capsys)
+    assert "max_iteration" in line and "did you mean 'max_iterations'?" in line
+
+
+def test_console_script_error_has_no_traceback():
+    script = Path(sys.executable).parent / "jaxgrasp"
+    proc = subprocess.run(
+        [str(script), "info", "nothing"], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.splitlines()[-1].startswith("jaxgrasp: error: unknown robot 'nothing'")
+    # stdout is not checked: mujoco.mjx prints "Failed to import warp" there when warp is absent
