@@ -17,7 +17,7 @@ def _info(args) -> int:
     print(f"robot {robot.name}: {len(robot.arms)} arm(s), {robot.dof} planning joints, "
           f"{robot.num_spheres} collision spheres, {int(robot.self_pairs.shape[0])} self-collision pairs")
     for arm in robot.arms:
-        print(f"  arm {arm.name!r}: {arm.dof} joints, TCP site {arm.tcp_site}, "
+        print(f"  arm {arm.name!r}: {arm.dof} joints, TCP site {arm.tcp_name!r}, "
               f"{len(robot.spheres_of_bodies(arm.chain_bodies))} spheres")
         for name, j in zip(arm.joint_names, arm.q_indices, strict=True):
             print(f"    {name:24s} [{float(robot.q_min[j]):+.3f}, {float(robot.q_max[j]):+.3f}] rad")

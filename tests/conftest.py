@@ -1,8 +1,17 @@
 """Test session: float64 everywhere, so finite differences and tight tolerances mean something.
 
-The library never sets global JAX configuration (STYLE.md, item 9); only the tests do.
+The library never sets global JAX configuration (STYLE.md, item 9); only the tests do. XLA's backend
+optimisation level is lowered for the tests: nested solves produce large programs whose LLVM optimisation
+dominates compile time on a 2-core CI machine, while the tests care about results, not speed (benchmarks run
+with the default level).
 """
 
-import jax
+import os
+
+os.environ.setdefault(
+    "XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+)
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)

@@ -32,11 +32,15 @@ class NewtonOptions:
     - `max_steps`: Newton iterations at most (also the length of the recorded history).
     - `max_backtracks`: step halvings per line search before giving up.
     - `armijo`: sufficient-decrease constant c1 in f(x + t d) <= f(x) + c1 t g.d.
+    - `objective_rtol`: also stop (converged) once a full step lowers f by less than objective_rtol (1 + |f|).
+      Zero for levels whose stationarity the levels above rely on (the paper requires g = 0 there); a top
+      level may use it, since its approximate Hessian converges only linearly.
     """
 
     max_steps: int = 50
     max_backtracks: int = 30
     armijo: float = 1e-4
+    objective_rtol: float = 0.0
 
 
 class History(NamedTuple):
@@ -140,10 +144,12 @@ def newton_minimize(
         gnorm = _norm(g_t)
         it = s.it + 1
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
+        stalled = (it > 0) & (t == 1) & (s.f - f_t <= options.objective_rtol * (1 + jnp.abs(f_t)))
+        done = (gnorm <= tol) | stalled
         status = jnp.where(
             ~accepted,
             failed,
-            jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(gnorm <= tol, Status.CONVERGED, -1)),
+            jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1)),
         ).astype(jnp.int32)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(accepted, a, b), new, old)  # noqa: E731
         h = s.history

@@ -146,8 +146,8 @@ class PlannerLevels:
                   NewtonOptions(max_steps=options.max_motion_iterations), name="motion"),
             Level(self.pose_objective, DenseHessian(), NewtonOptions(max_steps=options.max_pose_iterations),
                   uses_lower=False, name="pose"),
-            Level(self.grasp_objective, DenseHessian(), NewtonOptions(max_steps=options.max_iterations),
-                  name="grasp"),
+            Level(self.grasp_objective, DenseHessian(),
+                  NewtonOptions(max_steps=options.max_iterations, objective_rtol=options.objective_rtol), name="grasp"),
         ))
 
 

@@ -43,9 +43,10 @@ class PlanOptions:
 
     weights: Weights = Weights()
     max_iterations: int = 30  # top level (grasp) Newton iterations
+    objective_rtol: float = 1e-7  # the top level also stops when a full step gains less than this (relative)
     max_pose_iterations: int = 40
     max_motion_iterations: int = 40
-    contact_window: int = 1  # steps around a pick/place/handover where the gripper may touch its block
+    contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     seed: int = 0  # multi-start perturbations
 
     @classmethod
@@ -59,6 +60,10 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
                 weights[key] = float(value)
+            elif key == "objective_rtol":
+                if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+                    raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
+                static[key] = float(value)
             elif key in static_names:
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative integer")

@@ -121,6 +121,9 @@ def solve_core(levels: PlannerLevels, options: PlanOptions, arrays: ProblemArray
     clearance = jax.vmap(lambda qi, s: terms.min_clearance(levels.robot, arrays, qi, s, grasps, h_rot, h_pos))(
         q, jnp.arange(q.shape[0])
     )
+    groups = jnp.sum(jax.vmap(lambda qi, s: terms.step_collision_groups(
+        levels.robot, arrays, qi, s, grasps, h_rot, h_pos, weights))(q, jnp.arange(q.shape[0])), axis=0)
+    costs = {**costs, **{f"collision_{name}": groups[i] for i, name in enumerate(terms.PAIR_GROUPS)}}
     return SolveOutput(
         x_top=x_top, x_pose=x_pose, trajectory=q, objective=sol.stats.objective, status=sol.stats.status,
         iterations=sol.stats.iterations, grad_norm=sol.stats.grad_norm, lower_ok=sol.lower_ok,

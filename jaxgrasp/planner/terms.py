@@ -142,6 +142,18 @@ def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sph
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
 
 
+PAIR_GROUPS = ("robot_obstacle", "robot_table", "robot_block", "block_obstacle", "block_table", "block_block",
+               "self")
+
+
+def step_collision_groups(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights) -> jax.Array:
+    """Collision cost per pair group `(len(PAIR_GROUPS),)` at one step (for diagnostics)."""
+    return jnp.stack([
+        w.collision * jnp.sum(jnp.where(a, jnp.maximum(w.collision_margin - c, 0.0), 0.0) ** 2)
+        for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
+    ])
+
+
 def step_collision(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
     """O_collision at one step: sum of B-_margin(d) = max(0, margin - d)^2 over the active sphere pairs."""
     return jnp.sum(jnp.square(step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w, sphere_mask)))

@@ -6,14 +6,20 @@ fields (`jax.tree_util.register_dataclass` data fields) and the static structure
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+
+# mujoco.mjx prints "Failed to import warp" to stdout when the optional warp backend is absent; that would
+# pollute every command's output, so its import is silenced (the warp backend is not used here).
+with contextlib.redirect_stdout(io.StringIO()):
+    from mujoco import mjx
 
 from ..errors import RobotError
 
@@ -35,6 +41,7 @@ class Arm:
     q_indices: tuple[int, ...]
     """Position of each arm joint in the robot's planning configuration vector `q`."""
     tcp_site: int
+    tcp_name: str
     gripper_bodies: tuple[int, ...]
     """Bodies of the gripper subtree: their spheres may touch the block this arm grasps."""
     chain_bodies: tuple[int, ...]
@@ -207,7 +214,7 @@ def robot_from_mjmodel(
         first_body = int(model.jnt_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint_names[0])])
         arms.append(Arm(
             name=arm_name, joint_names=joint_names, qpos_indices=tuple(qpos_idx),
-            q_indices=tuple(range(offset, offset + len(joint_names))), tcp_site=int(tcp),
+            q_indices=tuple(range(offset, offset + len(joint_names))), tcp_site=int(tcp), tcp_name=fields["tcp"],
             gripper_bodies=_subtree(parent, gripper), chain_bodies=_subtree(parent, first_body),
         ))
         offset += len(joint_names)

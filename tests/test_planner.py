@@ -1,0 +1,104 @@
+"""Planner tests: exact total gradients against finite differences of the re-solved lower levels, the
+blocked-centre scene, multi-start batching, and infeasible targets. All scenes here share one layout (one
+block, one obstacle sphere, n = 12) so that the solve compiles once for the whole module."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxgrasp import PlanningProblem, PlanOptions
+from jaxgrasp.scene import scene_from_dict
+
+STEPS = 12
+UP = [1.5707963268, 0.0, 0.0]  # block +y up: a top-down grasp
+
+
+def ur5_scene(pick=(0.45, -0.25), place=(0.45, 0.25), obstacle=((0.75, 0.0, 0.10), 0.05), name="test"):
+    return scene_from_dict(dict(
+        name=name, robot="ur5", steps=STEPS, table=dict(height=0.0),
+        blocks=[dict(name="b", size=[0.118, 0.023, 0.016], position=[*pick, 0.0115], rpy=UP)],
+        obstacles=[dict(type="sphere", center=list(obstacle[0]), radius=obstacle[1])],
+        tasks=[dict(arm="arm", block="b", pick_step=0, place_step=STEPS, place_position=[*place, 0.0115],
+                    place_rpy=UP)],
+    ))
+
+
+def blocked_center_scene():
+    # A sphere just above the centre of the block at its place pose: a centre grasp puts the gripper
+    # into it, a grasp near one end of the block does not.
+    return ur5_scene(obstacle=((0.45, 0.25, 0.075), 0.035), name="blocked")
+
+
+TIGHT = PlanOptions().replace(tol_motion=1e-10, tol_pose=1e-10)
+
+
+@pytest.fixture(scope="module")
+def gradient_problem():
+    return PlanningProblem(ur5_scene(pick=(0.42, -0.3), place=(0.5, 0.2)), TIGHT)
+
+
+def test_total_gradient_matches_finite_differences_of_resolved_levels(gradient_problem):
+    problem = gradient_problem
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        x = problem.x_top_init + jnp.asarray(rng.uniform(-1, 1, 3) * np.array([0.03, 0.004, 0.2]))
+        grad = np.asarray(problem.top_gradient(x))
+        # Step 1e-5: the lower levels are solved to gradient norm 1e-10, so the re-solved objective carries
+        # noise of about 1e-12; the central-difference truncation error is ~h^2 |f'''| ~ 1e-9.
+        h = 1e-5
+        fd = np.array([(problem.top_objective(x + h * e) - problem.top_objective(x - h * e)) / (2 * h)
+                       for e in np.eye(3)])
+        assert np.linalg.norm(grad - fd) <= 1e-5 * np.linalg.norm(fd), (grad, fd)
+
+
+def test_sensitivities_match_finite_differences(gradient_problem):
+    problem = gradient_problem
+    x = problem.x_top_init + jnp.array([0.02, 0.002, 0.1])
+    jac_motion, jac_pose = jax.jacfwd(problem.lower_solution)(x)
+    h = 1e-5
+    for i, e in enumerate(np.eye(3)):
+        plus, minus = problem.lower_solution(x + h * e), problem.lower_solution(x - h * e)
+        for jac, p, m in ((jac_motion, plus[0], minus[0]), (jac_pose, plus[1], minus[1])):
+            fd = (np.asarray(p) - np.asarray(m)) / (2 * h)
+            assert np.linalg.norm(np.asarray(jac)[..., i] - fd) <= 1e-5 * max(np.linalg.norm(fd), 1e-3)
+
+
+@pytest.fixture(scope="module")
+def blocked_results():
+    problem = PlanningProblem(blocked_center_scene())
+    frozen = PlanningProblem(blocked_center_scene(), dataclasses.replace(PlanOptions(), max_iterations=0))
+    return problem.solve(), frozen.solve()
+
+
+def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocked_results):
+    optimized, frozen = blocked_results
+    # With the grasp frozen at the block centre the plan collides or misses IK...
+    assert (frozen.min_clearance < 0 or frozen.ik_position_error_mm.max() > 1.0
+            or frozen.ik_angle_error_deg.max() > 1.0), frozen.costs
+    # ...while the optimized grasp moves along the block and the plan is clean.
+    assert optimized.min_clearance >= 0, optimized.costs
+    assert optimized.ik_position_error_mm.max() < 1.0
+    assert optimized.ik_angle_error_deg.max() < 1.0
+    assert abs(optimized.grasps[0]["x"]) > 0.02
+    assert optimized.status == "converged", optimized.status
+    assert np.all(np.isfinite(optimized.trajectory))
+
+
+def test_vmap_of_starts_equals_single_solves():
+    problem = PlanningProblem(ur5_scene())
+    guesses = problem.start_guesses(4)
+    batched = problem.solve(x_top0=guesses)
+    for i in range(4):
+        single = problem.solve(x_top0=guesses[i : i + 1])
+        np.testing.assert_allclose(batched.starts["objectives"][i], single.objective, rtol=1e-9)
+    assert batched.objective == pytest.approx(min(batched.starts["objectives"]))
+
+
+def test_out_of_reach_target_is_infeasible_not_an_exception():
+    result = PlanningProblem(ur5_scene(place=(1.6, 0.3))).solve()
+    assert result.status == "infeasible"
+    assert np.all(np.isfinite(result.trajectory))
+    assert result.ik_position_error_mm.max() > 1.0
