@@ -51,8 +51,7 @@ def _paths(robot):
     tcp_sites = jnp.asarray([arm.tcp_site for arm in robot.arms])
     spheres = jnp.asarray(
         np.flatnonzero(
-            (np.asarray(m.geom_type) == int(mujoco.mjtGeom.mjGEOM_SPHERE))
-            & (np.asarray(m.geom_group) == SPHERE_GROUP)
+            (np.asarray(m.geom_type) == int(mujoco.mjtGeom.mjGEOM_SPHERE)) & (np.asarray(m.geom_group) == SPHERE_GROUP)
         )
     )
 
@@ -95,8 +94,7 @@ def main(argv: list[str] | None = None) -> None:
             q = jnp.asarray(q if batched else q[0])
             first, per_call = _time(fn, q, args.repeats)
             print(
-                f"| {name} | {label} | {size} | {first:.2f} | {per_call:,.1f} | "
-                f"{per_call / size:,.2f} |",
+                f"| {name} | {label} | {size} | {first:.2f} | {per_call:,.1f} | {per_call / size:,.2f} |",
                 flush=True,
             )
 

@@ -39,9 +39,16 @@ def run(steps: int, repeats: int) -> dict:
         result = problem.solve()
         times.append(time.perf_counter() - t0)
     solve = statistics.median(times)
-    return dict(steps=steps, compile_s=first_time - solve, solve_s=solve, iterations=result.iterations,
-                per_iteration_ms=1e3 * solve / max(result.iterations, 1), status=result.status,
-                inner=int(np.sum(result.history["inner_iterations"])), first_status=first.status)
+    return dict(
+        steps=steps,
+        compile_s=first_time - solve,
+        solve_s=solve,
+        iterations=result.iterations,
+        per_iteration_ms=1e3 * solve / max(result.iterations, 1),
+        status=result.status,
+        inner=int(np.sum(result.history["inner_iterations"])),
+        first_status=first.status,
+    )
 
 
 def main() -> None:
@@ -50,12 +57,16 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     rows = [run(n, args.repeats) for n in args.steps]
-    print("| n | compile (s) | solve to convergence (s, median) | top iterations | inner Newton steps | "
-          "time per top iteration (ms) | status |")
+    print(
+        "| n | compile (s) | solve to convergence (s, median) | top iterations | inner Newton steps | "
+        "time per top iteration (ms) | status |"
+    )
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['steps']} | {r['compile_s']:.1f} | {r['solve_s']:.3f} | {r['iterations']} | {r['inner']} | "
-              f"{r['per_iteration_ms']:.1f} | {r['status']} |")
+        print(
+            f"| {r['steps']} | {r['compile_s']:.1f} | {r['solve_s']:.3f} | {r['iterations']} | {r['inner']} | "
+            f"{r['per_iteration_ms']:.1f} | {r['status']} |"
+        )
     if len(rows) > 1:
         n = np.log([r["steps"] for r in rows])
         t = np.log([r["per_iteration_ms"] for r in rows])

@@ -14,11 +14,15 @@ def _info(args) -> int:
     from .robots import load_robot
 
     robot = load_robot(args.robot)
-    print(f"robot {robot.name}: {len(robot.arms)} arm(s), {robot.dof} planning joints, "
-          f"{robot.num_spheres} collision spheres, {int(robot.self_pairs.shape[0])} self-collision pairs")
+    print(
+        f"robot {robot.name}: {len(robot.arms)} arm(s), {robot.dof} planning joints, "
+        f"{robot.num_spheres} collision spheres, {int(robot.self_pairs.shape[0])} self-collision pairs"
+    )
     for arm in robot.arms:
-        print(f"  arm {arm.name!r}: {arm.dof} joints, TCP site {arm.tcp_name!r}, "
-              f"{len(robot.spheres_of_bodies(arm.chain_bodies))} spheres")
+        print(
+            f"  arm {arm.name!r}: {arm.dof} joints, TCP site {arm.tcp_name!r}, "
+            f"{len(robot.spheres_of_bodies(arm.chain_bodies))} spheres"
+        )
         for name, j in zip(arm.joint_names, arm.q_indices, strict=True):
             print(f"    {name:24s} [{float(robot.q_min[j]):+.3f}, {float(robot.q_max[j]):+.3f}] rad")
     return 0
@@ -30,13 +34,17 @@ def _check(args) -> int:
 
     scene = load_scene(args.scene)
     PlanOptions.from_dict(scene.solver)
-    print(f"scene {scene.name!r}: robot {scene.robot}, n = {scene.steps} steps, {len(scene.blocks)} block(s), "
-          f"{len(scene.obstacles)} obstacle(s) ({len(scene.obstacle_spheres())} spheres), "
-          f"table {'at z = %.3f' % scene.table.height if scene.table else 'none'}")
+    print(
+        f"scene {scene.name!r}: robot {scene.robot}, n = {scene.steps} steps, {len(scene.blocks)} block(s), "
+        f"{len(scene.obstacles)} obstacle(s) ({len(scene.obstacle_spheres())} spheres), "
+        f"table {f'at z = {scene.table.height:.3f}' if scene.table else 'none'}"
+    )
     for i, task in enumerate(scene.tasks):
         hand = "".join(f", hand over to {h.arm} at {h.step}" for h in task.handovers)
-        print(f"  task {i}: {task.arm} picks {task.block} at step {task.pick_step}{hand}, "
-              f"placed at step {task.place_step}")
+        print(
+            f"  task {i}: {task.arm} picks {task.block} at step {task.pick_step}{hand}, "
+            f"placed at step {task.place_step}"
+        )
     print("ok")
     return 0
 
@@ -59,19 +67,27 @@ def _plan(args) -> int:
         options = dataclasses.replace(options, max_iterations=args.max_iterations)
     out = Path(args.out)
     problem = PlanningProblem(scene, options)
-    print(f"planning {scene.name}: {problem.layout.num_top} grasp variables, {problem.layout.pose_size} keyframe "
-          f"variables, {(scene.steps + 1) * problem.robot.dof} motion variables, {args.starts} start(s)")
+    print(
+        f"planning {scene.name}: {problem.layout.num_top} grasp variables, {problem.layout.pose_size} keyframe "
+        f"variables, {(scene.steps + 1) * problem.robot.dof} motion variables, {args.starts} start(s)"
+    )
     result = problem.solve(starts=args.starts)
     h = result.history
     for i in range(len(h["objective"])):
-        print(f"  iter {i:3d}  objective {h['objective'][i]:.6e}  |grad| {h['grad_norm'][i]:.3e}  "
-              f"step {h['step_size'][i]:.3g}  inner {int(h['inner_iterations'][i])}")
-    print(f"status {result.status} after {result.iterations} iterations in {result.solve_time_s:.2f} s "
-          f"(compilation included); IK max {result.ik_position_error_mm.max():.3f} mm / "
-          f"{result.ik_angle_error_deg.max():.3f} deg; min clearance {1e3 * result.min_clearance:.1f} mm")
+        print(
+            f"  iter {i:3d}  objective {h['objective'][i]:.6e}  |grad| {h['grad_norm'][i]:.3e}  "
+            f"step {h['step_size'][i]:.3g}  inner {int(h['inner_iterations'][i])}"
+        )
+    print(
+        f"status {result.status} after {result.iterations} iterations in {result.solve_time_s:.2f} s "
+        f"(compilation included); IK max {result.ik_position_error_mm.max():.3f} mm / "
+        f"{result.ik_angle_error_deg.max():.3f} deg; min clearance {1e3 * result.min_clearance:.1f} mm"
+    )
     for g in result.grasps:
-        print(f"  grasp task {g['task']} ({g['arm']} on {g['block']}): x {g['x']:+.4f} y {g['y']:+.4f} "
-              f"theta {g['theta']:+.3f}")
+        print(
+            f"  grasp task {g['task']} ({g['arm']} on {g['block']}): x {g['x']:+.4f} y {g['y']:+.4f} "
+            f"theta {g['theta']:+.3f}"
+        )
     out.mkdir(parents=True, exist_ok=True)
     from .viz.outputs import write_plan_outputs
 
@@ -91,8 +107,11 @@ def _with_steps(scene, steps: int):
     tasks = []
     for task in scene.tasks:
         hand = tuple(dataclasses.replace(h, step=round(h.step * scale)) for h in task.handovers)
-        tasks.append(dataclasses.replace(task, pick_step=round(task.pick_step * scale),
-                                         place_step=round(task.place_step * scale), handovers=hand))
+        tasks.append(
+            dataclasses.replace(
+                task, pick_step=round(task.pick_step * scale), place_step=round(task.place_step * scale), handovers=hand
+            )
+        )
     return dataclasses.replace(scene, steps=steps, tasks=tuple(tasks))
 
 

@@ -122,9 +122,7 @@ def test_check_unknown_solver_option_suggests_the_name(capsys, tmp_path):
 
 def test_console_script_error_has_no_traceback():
     script = Path(sys.executable).parent / "jaxgrasp"
-    proc = subprocess.run(
-        [str(script), "info", "nothing"], capture_output=True, text=True, timeout=120
-    )
+    proc = subprocess.run([str(script), "info", "nothing"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.splitlines()[-1].startswith("jaxgrasp: error: unknown robot 'nothing'")

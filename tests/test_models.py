@@ -73,9 +73,7 @@ def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
     return body == ancestor
 
 
-UR5_ARM = (
-    "shoulder_pan_joint shoulder_lift_joint elbow_joint wrist_1_joint wrist_2_joint wrist_3_joint"
-)
+UR5_ARM = "shoulder_pan_joint shoulder_lift_joint elbow_joint wrist_1_joint wrist_2_joint wrist_3_joint"
 YUMI_ARM = " ".join(f"yumi_joint_{i}_{{s}}" for i in (1, 2, 7, 3, 4, 5, 6))
 
 
@@ -265,9 +263,7 @@ def _toy_urdf(link1_geometry: bool = True, j1_type: str = "revolute") -> str:
     """base --j1 (z, 0.1 up)--> link1 --j2 (y, 0.3 up, range 0.2..1.5)--> link2 --fixed--> tool
     (0.2 along link2's x, tool z = link2 x)."""
     cylinder = '<origin xyz="0 0 0.15"/><geometry><cylinder radius="0.03" length="0.3"/></geometry>'
-    link1 = (
-        f"<visual>{cylinder}</visual><collision>{cylinder}</collision>" if link1_geometry else ""
-    )
+    link1 = f"<visual>{cylinder}</visual><collision>{cylinder}</collision>" if link1_geometry else ""
     limit = '<limit lower="-2" upper="2" effort="1" velocity="1"/>' if j1_type == "revolute" else ""
     return f"""<?xml version="1.0"?>
 <robot name="toy">
@@ -331,11 +327,7 @@ def test_mjcf_from_urdf_chain_spheres_and_continuous_joint(tmp_path):
     assert np.all(model.geom_type[link1] == SPHERE)
     np.testing.assert_allclose(centres[:, :2], 0, atol=1e-12)
     z = np.sort(centres[:, 2])
-    assert (
-        z[0] == 0
-        and z[-1] == pytest.approx(0.3)
-        and np.diff(z).max() <= model.geom_size[link1, 0].min()
-    )
+    assert z[0] == 0 and z[-1] == pytest.approx(0.3) and np.diff(z).max() <= model.geom_size[link1, 0].min()
 
 
 @pytest.mark.parametrize(

@@ -380,9 +380,7 @@ def test_dense_newton_system_is_positive_definite_where_hessian_is_not():
 def test_vmap_over_initial_guesses_equals_separate_solves():
     x1s = jnp.asarray(np.random.default_rng(5).normal(size=(4, Q_N1)))
     a = jnp.zeros(Q_N1)
-    batched = jax.jit(jax.vmap(NONCONVEX.solve, in_axes=(0, None, None, None)))(
-        x1s, Q_WARM, a, Q_TOLS
-    )
+    batched = jax.jit(jax.vmap(NONCONVEX.solve, in_axes=(0, None, None, None)))(x1s, Q_WARM, a, Q_TOLS)
     single = jax.jit(NONCONVEX.solve)
     for i in range(4):
         sol = single(x1s[i], Q_WARM, a, Q_TOLS)
@@ -468,9 +466,7 @@ def test_lower_not_converged_is_reported():
 
     one_step = NewtonOptions(max_steps=1)
     problem = MultilevelProblem((Level(quartic_bottom, options=one_step), Level(top)))
-    sol = jax.jit(problem.solve)(
-        jnp.array([3.0, -2.0]), (jnp.zeros(2),), jnp.array([1.0, 0.5]), (1e-12, 1e-9)
-    )
+    sol = jax.jit(problem.solve)(jnp.array([3.0, -2.0]), (jnp.zeros(2),), jnp.array([1.0, 0.5]), (1e-12, 1e-9))
     assert not bool(sol.lower_ok)
     assert sol.stats.status != Status.CONVERGED
     assert sol.stats.status in (Status.LOWER_NOT_CONVERGED, Status.LINE_SEARCH_FAILED)

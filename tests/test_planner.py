@@ -2,8 +2,6 @@
 blocked-centre scene, multi-start batching, and infeasible targets. All scenes here share one layout (one
 block, one obstacle sphere, n = 12) so that the solve compiles once for the whole module."""
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,13 +15,19 @@ UP = [1.5707963268, 0.0, 0.0]  # block +y up: a top-down grasp
 
 
 def ur5_scene(pick=(0.45, -0.25), place=(0.45, 0.25), obstacle=((0.75, 0.0, 0.10), 0.05), name="test"):
-    return scene_from_dict(dict(
-        name=name, robot="ur5", steps=STEPS, table=dict(height=0.0),
-        blocks=[dict(name="b", size=[0.118, 0.023, 0.016], position=[*pick, 0.0115], rpy=UP)],
-        obstacles=[dict(type="sphere", center=list(obstacle[0]), radius=obstacle[1])],
-        tasks=[dict(arm="arm", block="b", pick_step=0, place_step=STEPS, place_position=[*place, 0.0115],
-                    place_rpy=UP)],
-    ))
+    return scene_from_dict(
+        dict(
+            name=name,
+            robot="ur5",
+            steps=STEPS,
+            table=dict(height=0.0),
+            blocks=[dict(name="b", size=[0.118, 0.023, 0.016], position=[*pick, 0.0115], rpy=UP)],
+            obstacles=[dict(type="sphere", center=list(obstacle[0]), radius=obstacle[1])],
+            tasks=[
+                dict(arm="arm", block="b", pick_step=0, place_step=STEPS, place_position=[*place, 0.0115], place_rpy=UP)
+            ],
+        )
+    )
 
 
 def blocked_center_scene():
@@ -49,8 +53,9 @@ def test_total_gradient_matches_finite_differences_of_resolved_levels(gradient_p
         # Step 1e-5: the lower levels are solved to gradient norm 1e-10, so the re-solved objective carries
         # noise of about 1e-12; the central-difference truncation error is ~h^2 |f'''| ~ 1e-9.
         h = 1e-5
-        fd = np.array([(problem.top_objective(x + h * e) - problem.top_objective(x - h * e)) / (2 * h)
-                       for e in np.eye(3)])
+        fd = np.array(
+            [(problem.top_objective(x + h * e) - problem.top_objective(x - h * e)) / (2 * h) for e in np.eye(3)]
+        )
         assert np.linalg.norm(grad - fd) <= 1e-5 * np.linalg.norm(fd), (grad, fd)
 
 
@@ -69,15 +74,18 @@ def test_sensitivities_match_finite_differences(gradient_problem):
 @pytest.fixture(scope="module")
 def blocked_results():
     problem = PlanningProblem(blocked_center_scene())
-    frozen = PlanningProblem(blocked_center_scene(), dataclasses.replace(PlanOptions(), max_iterations=0))
+    # The grasp frozen at its initial guess (the block centre): an infinite top-level tolerance stops the
+    # top level at once, while the pose and motion levels are still solved (a traced change: no recompile).
+    frozen = PlanningProblem(blocked_center_scene(), PlanOptions().replace(tol_grasp=float("inf")))
     return problem.solve(), frozen.solve()
 
 
 def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocked_results):
     optimized, frozen = blocked_results
     # With the grasp frozen at the block centre the plan collides or misses IK...
-    assert (frozen.min_clearance < 0 or frozen.ik_position_error_mm.max() > 1.0
-            or frozen.ik_angle_error_deg.max() > 1.0), frozen.costs
+    assert (
+        frozen.min_clearance < 0 or frozen.ik_position_error_mm.max() > 1.0 or frozen.ik_angle_error_deg.max() > 1.0
+    ), frozen.costs
     # ...while the optimized grasp moves along the block and the plan is clean.
     assert optimized.min_clearance >= 0, optimized.costs
     assert optimized.ik_position_error_mm.max() < 1.0

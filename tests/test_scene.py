@@ -106,9 +106,7 @@ def test_blocked_center_geometry():
     assert sphere[2] - sphere[3] > block_top + 0.01  # the placed block fits under it
     for x_grasp, blocked in ((0.0, True), (0.045, False), (-0.045, False)):
         # Horizontal distance from a vertical line through the grasp point to the sphere centre.
-        offset = np.hypot(
-            task.place_position[0] + x_grasp - sphere[0], task.place_position[1] - sphere[1]
-        )
+        offset = np.hypot(task.place_position[0] + x_grasp - sphere[0], task.place_position[1] - sphere[1])
         assert (offset < sphere[3]) == blocked
 
 
@@ -386,9 +384,7 @@ def test_bad_timeline(tasks, message):
 
 
 def test_good_timeline_flip_and_concurrency():
-    flip = _task(
-        "right", "b1", 0, 30, handovers=[{"step": 10, "arm": "left"}, {"step": 20, "arm": "right"}]
-    )
+    flip = _task("right", "b1", 0, 30, handovers=[{"step": 10, "arm": "left"}, {"step": 20, "arm": "right"}])
     scene = scene_from_dict(_timeline_scene([flip, _task("left", "b2", 25, 40)]))
     assert arm_events(scene) == {
         "right": [(0, "pick", 0), (10, "give", 0), (20, "receive", 0), (30, "place", 0)],
@@ -458,9 +454,7 @@ def test_rpy_is_fixed_axis_product():
     expected = np.stack([_rz(y) @ _ry(p) @ _rx(r) for r, p, y in rpys])
     np.testing.assert_allclose(matrix_from_quat(quat_from_rpy(rpys)), expected, atol=1e-12)
     # The block convention: R_x(90 deg) turns the block's y axis up.
-    np.testing.assert_allclose(
-        matrix_from_quat(quat_from_rpy([np.pi / 2, 0, 0])) @ [0, 1, 0], [0, 0, 1], atol=1e-12
-    )
+    np.testing.assert_allclose(matrix_from_quat(quat_from_rpy([np.pi / 2, 0, 0])) @ [0, 1, 0], [0, 0, 1], atol=1e-12)
 
 
 def test_quat_matrix_round_trip():

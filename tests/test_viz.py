@@ -163,8 +163,6 @@ def test_plots_write_pngs(tmp_path):
         q_min=-np.ones(4),
         q_max=np.ones(4),
     )
-    plot_velocity_sq(
-        {"fixed grasp": trajectory, "optimized grasp": 0.5 * trajectory}, tmp_path / "vel.png"
-    )
+    plot_velocity_sq({"fixed grasp": trajectory, "optimized grasp": 0.5 * trajectory}, tmp_path / "vel.png")
     for name in ("conv.png", "joints.png", "vel.png"):
         _assert_png(tmp_path / name)

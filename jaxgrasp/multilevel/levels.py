@@ -74,7 +74,7 @@ class MultilevelProblem:
         if k == 0:
             return (), LowerReport(jnp.bool_(True), jnp.int32(0))
         x, lows, stats = self._level_map(k - 1)(lowers_warm[-1], lowers_warm[:-1], (x_k, *uppers), params, tols)
-        ok = (stats.status == Status.CONVERGED)
+        ok = stats.status == Status.CONVERGED
         return (*lows, x), LowerReport(ok, stats.iterations + stats.lower_iterations)
 
     def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols):
@@ -101,9 +101,14 @@ class MultilevelProblem:
         x, lowers, stats = newton_minimize(value_fn, system_fn, x0, lowers_warm, tols[k], level.options)
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
-            status = jnp.where((stats.status == Status.CONVERGED) & ~report.ok, Status.LOWER_NOT_CONVERGED, stats.status)
-            stats = stats._replace(status=status.astype(jnp.int32), lower_ok=report.ok,
-                                   lower_iterations=stats.lower_iterations + report.iterations)
+            status = jnp.where(
+                (stats.status == Status.CONVERGED) & ~report.ok, Status.LOWER_NOT_CONVERGED, stats.status
+            )
+            stats = stats._replace(
+                status=status.astype(jnp.int32),
+                lower_ok=report.ok,
+                lower_iterations=stats.lower_iterations + report.iterations,
+            )
         return x, lowers, stats
 
     def _below_fn(self, k: int, tols):
@@ -171,4 +176,3 @@ class MultilevelProblem:
     def lower_solution(self, k: int, x_k, lowers_warm, uppers, params, tols):
         """The lower levels' solutions for x_k (differentiable through the implicit maps)."""
         return self.solve_below(k, x_k, lowers_warm, uppers, params, tols)[0]
-

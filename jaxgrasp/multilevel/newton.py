@@ -110,8 +110,18 @@ def newton_minimize(
         lower_iterations: jax.Array
         history: History
 
-    state = State(x0, aux0, jnp.asarray(jnp.inf, dtype), zeros, zeros, jnp.int32(-1), jnp.int32(-1),
-                  jnp.bool_(True), jnp.int32(0), History(nan, nan, nan, jnp.zeros(size, jnp.int32)))
+    state = State(
+        x0,
+        aux0,
+        jnp.asarray(jnp.inf, dtype),
+        zeros,
+        zeros,
+        jnp.int32(-1),
+        jnp.int32(-1),
+        jnp.bool_(True),
+        jnp.int32(0),
+        History(nan, nan, nan, jnp.zeros(size, jnp.int32)),
+    )
 
     def line_search(s: State):
         slope = _dot(s.g, s.d)
@@ -160,13 +170,22 @@ def newton_minimize(
             h.lower_iterations.at[it].set(iters),
         )
         return State(
-            keep(x_t, s.x), keep(aux_t, s.aux), jnp.where(accepted, f_t, s.f), keep(g_t, s.g), keep(d_t, s.d),
-            it, status, jnp.where(accepted, ok_t, s.lower_ok), s.lower_iterations + iters, history,
+            keep(x_t, s.x),
+            keep(aux_t, s.aux),
+            jnp.where(accepted, f_t, s.f),
+            keep(g_t, s.g),
+            keep(d_t, s.d),
+            it,
+            status,
+            jnp.where(accepted, ok_t, s.lower_ok),
+            s.lower_iterations + iters,
+            history,
         )
 
     s = jax.lax.while_loop(cond, body, state)
     status = jnp.where(s.status < 0, Status.MAX_STEPS, s.status)
     status = jnp.where((status == Status.CONVERGED) & ~s.lower_ok, Status.LOWER_NOT_CONVERGED, status)
-    stats = NewtonStats(status.astype(jnp.int32), jnp.maximum(s.it, 0), _norm(s.g), s.f, s.lower_iterations,
-                        s.lower_ok, s.history)
+    stats = NewtonStats(
+        status.astype(jnp.int32), jnp.maximum(s.it, 0), _norm(s.g), s.f, s.lower_iterations, s.lower_ok, s.history
+    )
     return s.x, s.aux, stats

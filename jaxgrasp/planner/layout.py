@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..errors import SceneError
-from ..robots import Robot, tcp_poses
+from ..robots import Robot, sphere_centers, tcp_poses
 from ..scene import Scene, block_pose_at_pick, box_covering_spheres, matrix_from_quat
 from .options import PlanOptions
 
@@ -102,7 +102,9 @@ def _block_spheres(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # A single row of spheres along the block (radius just over its half cross-section) keeps the pair
     # count low; the covering errs on the safe side.
     covers = [
-        box_covering_spheres(np.zeros(3), b.size, np.array([1.0, 0, 0, 0]), 1.2 * np.linalg.norm(np.sort(b.size)[:2]) / 2)
+        box_covering_spheres(
+            np.zeros(3), b.size, np.array([1.0, 0, 0, 0]), 1.2 * np.linalg.norm(np.sort(b.size)[:2]) / 2
+        )
         for b in scene.blocks
     ]
     k = max(len(c) for c in covers)
@@ -125,8 +127,9 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     raw_keyframes, grasp_owner, grasp_init, grasp_half = [], [], [], []
     handover_pos, handover_rot = [], []
     holding = []  # (block, arm, grasp, first step, last step, first handover, last handover)
-    q_home_tcp_r, q_home_tcp_p = tcp_poses(robot, robot.qpos_home[np.array(
-        [i for a in robot.arms for i in a.qpos_indices])])
+    q_home_tcp_r, q_home_tcp_p = tcp_poses(
+        robot, robot.qpos_home[np.array([i for a in robot.arms for i in a.qpos_indices])]
+    )
     for t, task in enumerate(scene.tasks):
         b = block_index[task.block]
         block = scene.blocks[b]
@@ -213,7 +216,12 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     for a, arm in enumerate(robot.arms):
         sphere_arm[robot.spheres_of_bodies(arm.chain_bodies)] = a
     robot_block_active = np.ones((T, robot.num_spheres, num_blocks), bool)
-    robot_table_active = np.repeat((sphere_arm >= 0)[None], T, 0)
+    # Spheres whose height no joint can change (the UR5 shoulder turns about the vertical) keep a constant
+    # table clearance: a table term for them would be a constant cost, so they get none.
+    q_home = jnp.asarray(np.asarray(robot.qpos_home)[np.array([i for a in robot.arms for i in a.qpos_indices])])
+    dz_dq = np.asarray(jax.jacfwd(lambda q: sphere_centers(robot, q)[:, 2])(q_home))
+    height_varies = np.abs(dz_dq).max(axis=1) > 1e-9
+    robot_table_active = np.repeat(((sphere_arm >= 0) & height_varies)[None], T, 0)
     block_block_active = np.triu(np.ones((num_blocks, num_blocks), bool), 1)[None].repeat(T, 0)
     moving = np.zeros((T, num_blocks), bool)
     moving_near_contact = np.zeros((T, num_blocks), bool)
@@ -244,27 +252,46 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     local, radius, valid = _block_spheres(scene)
     x_top_init = np.concatenate([np.ravel(grasp_init), np.zeros(6 * len(handover_pos))])
     layout = Layout(
-        num_steps=n, dof=dof, arm_joints=arm_joints, keyframes=tuple(keyframes),
-        grasp_owner=tuple(grasp_owner), num_handovers=len(handover_pos), num_blocks=num_blocks,
+        num_steps=n,
+        dof=dof,
+        arm_joints=arm_joints,
+        keyframes=tuple(keyframes),
+        grasp_owner=tuple(grasp_owner),
+        num_handovers=len(handover_pos),
+        num_blocks=num_blocks,
     )
     obstacles = scene.obstacle_spheres()
     arrays = ProblemArrays(
         q_home=jnp.asarray(np.asarray(robot.qpos_home)[np.array([i for a in robot.arms for i in a.qpos_indices])]),
-        q_min=jnp.asarray(robot.q_min), q_max=jnp.asarray(robot.q_max),
-        pinned=jnp.asarray(pinned), pin_step=jnp.asarray(np.array(pin_step, np.int32)),
-        pin_joint=jnp.asarray(np.array(pin_joint, np.int32)), velocity_weights=jnp.asarray(velocity_weights),
-        kf_rot=jnp.asarray(np.array(kf_rot)), kf_pos=jnp.asarray(np.array(kf_pos)),
+        q_min=jnp.asarray(robot.q_min),
+        q_max=jnp.asarray(robot.q_max),
+        pinned=jnp.asarray(pinned),
+        pin_step=jnp.asarray(np.array(pin_step, np.int32)),
+        pin_joint=jnp.asarray(np.array(pin_joint, np.int32)),
+        velocity_weights=jnp.asarray(velocity_weights),
+        kf_rot=jnp.asarray(np.array(kf_rot)),
+        kf_pos=jnp.asarray(np.array(kf_pos)),
         handover_rot_ref=jnp.asarray(np.array(handover_rot).reshape(-1, 3, 3)),
         handover_pos_ref=jnp.asarray(np.array(handover_pos).reshape(-1, 3)),
-        block_half=jnp.asarray(np.array(grasp_half)), block_mode=jnp.asarray(block_mode),
-        block_rot=jnp.asarray(block_rot), block_pos=jnp.asarray(block_pos), block_arm=jnp.asarray(block_arm),
-        block_grasp=jnp.asarray(block_grasp), block_handover=jnp.asarray(block_handover),
-        block_sphere_local=jnp.asarray(local), block_sphere_radius=jnp.asarray(radius),
-        block_sphere_valid=jnp.asarray(valid), robot_block_active=jnp.asarray(robot_block_active),
-        block_block_active=jnp.asarray(block_block_active), robot_table_active=jnp.asarray(robot_table_active),
-        block_env_active=jnp.asarray(moving & ~moving_near_contact), sphere_moves=jnp.asarray(sphere_arm >= 0),
-        sphere_arm=jnp.asarray(sphere_arm), obstacles=jnp.asarray(obstacles.reshape(-1, 4)),
+        block_half=jnp.asarray(np.array(grasp_half)),
+        block_mode=jnp.asarray(block_mode),
+        block_rot=jnp.asarray(block_rot),
+        block_pos=jnp.asarray(block_pos),
+        block_arm=jnp.asarray(block_arm),
+        block_grasp=jnp.asarray(block_grasp),
+        block_handover=jnp.asarray(block_handover),
+        block_sphere_local=jnp.asarray(local),
+        block_sphere_radius=jnp.asarray(radius),
+        block_sphere_valid=jnp.asarray(valid),
+        robot_block_active=jnp.asarray(robot_block_active),
+        block_block_active=jnp.asarray(block_block_active),
+        robot_table_active=jnp.asarray(robot_table_active),
+        block_env_active=jnp.asarray(moving & ~moving_near_contact),
+        sphere_moves=jnp.asarray(sphere_arm >= 0),
+        sphere_arm=jnp.asarray(sphere_arm),
+        obstacles=jnp.asarray(obstacles.reshape(-1, 4)),
         table_height=jnp.asarray(scene.table.height if scene.table else 0.0),
-        has_table=jnp.asarray(scene.table is not None), x_top_init=jnp.asarray(x_top_init),
+        has_table=jnp.asarray(scene.table is not None),
+        x_top_init=jnp.asarray(x_top_init),
     )
     return layout, arrays

@@ -18,7 +18,7 @@ from ..multilevel import BandedBlocks, BandedHessian, DenseHessian, Level, Multi
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
-from .layout import Layout, ProblemArrays
+from .layout import Layout
 from .options import PlanOptions, Weights
 
 
@@ -46,9 +46,9 @@ class PlannerLevels:
         arrays, w = params
         steps = jnp.arange(q.shape[0])
         grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
-        collision = jax.vmap(
-            lambda qi, s: terms.step_collision(self.robot, arrays, qi, s, grasps, h_rot, h_pos, w)
-        )(q, steps)
+        collision = jax.vmap(lambda qi, s: terms.step_collision(self.robot, arrays, qi, s, grasps, h_rot, h_pos, w))(
+            q, steps
+        )
         from ..objectives import slowness, smoothness
 
         return dict(
@@ -90,8 +90,9 @@ class PlannerLevels:
         sub2 = w.smooth * 2 * n**3 * band[2][:, None, None] * eye
         # Slowness n sum_i w_i (q_{i+1} - q_i)^2.
         vw = 2 * n * w.slow * arrays.velocity_weights.astype(dtype)
-        diag = diag + jax.vmap(jnp.diag)(jnp.concatenate([vw, jnp.zeros((1, dof), dtype)]) +
-                                          jnp.concatenate([jnp.zeros((1, dof), dtype), vw]))
+        diag = diag + jax.vmap(jnp.diag)(
+            jnp.concatenate([vw, jnp.zeros((1, dof), dtype)]) + jnp.concatenate([jnp.zeros((1, dof), dtype), vw])
+        )
         sub1 = sub1 - jax.vmap(jnp.diag)(jnp.concatenate([jnp.zeros((1, dof), dtype), vw]))
         # Pinned entries are placeholders: their rows decouple with unit curvature.
         free = (~arrays.pinned).astype(dtype)
@@ -130,8 +131,11 @@ class PlannerLevels:
         q = terms.trajectory(arrays, x_motion, x_pose)
         out = self.motion_terms(q, x_top, params)
         out["ik"] = w.ik * terms.keyframe_ik(self.robot, self.layout, arrays, x_pose, x_top, w)
-        out["grasp"] = w.grasp * jnp.sum(jax.vmap(in_block_penalty, in_axes=(0, 0, None))(
-            grasps, arrays.block_half.astype(x_top.dtype), jnp.stack([w.grasp_margin, w.grasp_margin_y])))
+        out["grasp"] = w.grasp * jnp.sum(
+            jax.vmap(in_block_penalty, in_axes=(0, 0, None))(
+                grasps, arrays.block_half.astype(x_top.dtype), jnp.stack([w.grasp_margin, w.grasp_margin_y])
+            )
+        )
         handover = x_top[3 * self.layout.num_grasps :]
         out["handover"] = w.handover_regularization * jnp.sum(handover**2)
         return out
@@ -141,14 +145,29 @@ class PlannerLevels:
         return sum(self.grasp_terms(x_top, x_motion, x_pose, params).values())
 
     def problem(self, options: PlanOptions) -> MultilevelProblem:
-        return MultilevelProblem((
-            Level(self.motion_objective, BandedHessian(self.motion_blocks),
-                  NewtonOptions(max_steps=options.max_motion_iterations), name="motion"),
-            Level(self.pose_objective, DenseHessian(), NewtonOptions(max_steps=options.max_pose_iterations),
-                  uses_lower=False, name="pose"),
-            Level(self.grasp_objective, DenseHessian(),
-                  NewtonOptions(max_steps=options.max_iterations, objective_rtol=options.objective_rtol), name="grasp"),
-        ))
+        return MultilevelProblem(
+            (
+                Level(
+                    self.motion_objective,
+                    BandedHessian(self.motion_blocks),
+                    NewtonOptions(max_steps=options.max_motion_iterations),
+                    name="motion",
+                ),
+                Level(
+                    self.pose_objective,
+                    DenseHessian(),
+                    NewtonOptions(max_steps=options.max_pose_iterations),
+                    uses_lower=False,
+                    name="pose",
+                ),
+                Level(
+                    self.grasp_objective,
+                    DenseHessian(),
+                    NewtonOptions(max_steps=options.max_iterations, objective_rtol=options.objective_rtol),
+                    name="grasp",
+                ),
+            )
+        )
 
 
 def tolerances(w: Weights):

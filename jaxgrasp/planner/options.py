@@ -43,7 +43,7 @@ class PlanOptions:
 
     weights: Weights = Weights()
     max_iterations: int = 30  # top level (grasp) Newton iterations
-    objective_rtol: float = 1e-7  # the top level also stops when a full step gains less than this (relative)
+    objective_rtol: float = 1e-6  # the top level also stops when a full step gains less than this (relative)
     max_pose_iterations: int = 40
     max_motion_iterations: int = 40
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block

@@ -13,12 +13,12 @@ import numpy as np
 from ..robots import Robot, load_robot
 from ..scene import Scene, load_scene
 from ..scene.rotations import quat_from_matrix
+from . import terms
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
 from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
-from . import terms
 
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
@@ -99,20 +99,26 @@ class PlanningProblem:
             x_top0 = jnp.asarray(warm.x_top)[None]
             x_pose0 = jnp.asarray(warm.x_pose)[None]
             x_motion0 = jnp.asarray(warm.trajectory)[None]
-            out = jax.vmap(lambda t, p, m: solve_core(self.levels, self.static_options, self.arrays, self.weights,
-                                                       t, p, m))(x_top0, x_pose0, x_motion0)
+            out = jax.vmap(
+                lambda t, p, m: solve_core(self.levels, self.static_options, self.arrays, self.weights, t, p, m)
+            )(x_top0, x_pose0, x_motion0)
         else:
             guesses = self.start_guesses(starts) if x_top0 is None else jnp.atleast_2d(jnp.asarray(x_top0))
             x_pose0 = home_pose(self.layout, self.arrays)
-            out = jax.vmap(lambda t: solve_core(self.levels, self.static_options, self.arrays, self.weights,
-                                                 t, x_pose0))(guesses)
+            out = jax.vmap(
+                lambda t: solve_core(self.levels, self.static_options, self.arrays, self.weights, t, x_pose0)
+            )(guesses)
         out = jax.tree.map(np.asarray, out)
         return self._result(out, time.perf_counter() - t0)
 
     def _result(self, out: SolveOutput, elapsed: float) -> PlanResult:
         k = out.objective.shape[0]
-        feas = np.array([feasible(1e3 * out.ik_position_error[i], np.degrees(out.ik_angle_error[i]),
-                                  out.clearance[i].min()) for i in range(k)])
+        feas = np.array(
+            [
+                feasible(1e3 * out.ik_position_error[i], np.degrees(out.ik_angle_error[i]), out.clearance[i].min())
+                for i in range(k)
+            ]
+        )
         score = np.where(np.isfinite(out.objective), out.objective, np.inf) + np.where(feas, 0.0, 1e12)
         best = int(np.argmin(score))
         o = jax.tree.map(lambda a: a[best], out)
@@ -123,28 +129,66 @@ class PlanningProblem:
         offset, keyframes = 0, []
         for kf in layout.keyframes:
             size = len(layout.arm_joints[kf.arm])
-            keyframes.append(dict(arm=robot.arms[kf.arm].name, step=kf.step, kind=kf.kind, task=kf.task,
-                                  q=o.x_pose[offset : offset + size]))
+            keyframes.append(
+                dict(
+                    arm=robot.arms[kf.arm].name,
+                    step=kf.step,
+                    kind=kf.kind,
+                    task=kf.task,
+                    q=o.x_pose[offset : offset + size],
+                )
+            )
             offset += size
         handovers, h = [], 0
         for t, task in enumerate(scene.tasks):
             for ho in task.handovers:
-                handovers.append(dict(task=t, block=task.block, step=ho.step, to_arm=ho.arm,
-                                      position=h_pos[h], quat=quat_from_matrix(h_rot[h])))
+                handovers.append(
+                    dict(
+                        task=t,
+                        block=task.block,
+                        step=ho.step,
+                        to_arm=ho.arm,
+                        position=h_pos[h],
+                        quat=quat_from_matrix(h_rot[h]),
+                    )
+                )
                 h += 1
         return PlanResult(
-            scene=scene.name, robot=robot.name, status=statuses[best], solver_status=STATUS_NAMES[int(o.status)],
-            grasps=[dict(task=t, block=scene.tasks[t].block, arm=robot.arms[a].name, x=float(g[0]), y=float(g[1]),
-                         theta=float(g[2])) for (t, a), g in zip(layout.grasp_owner, grasps, strict=True)],
-            handovers=handovers, keyframes=keyframes, joint_names=list(robot.joint_names),
-            trajectory=o.trajectory, objective=float(o.objective), iterations=int(o.iterations),
-            history=dict(objective=o.history.objective[:n_it], grad_norm=o.history.grad_norm[:n_it],
-                         step_size=o.history.step_size[:n_it], inner_iterations=o.history.lower_iterations[:n_it]),
+            scene=scene.name,
+            robot=robot.name,
+            status=statuses[best],
+            solver_status=STATUS_NAMES[int(o.status)],
+            grasps=[
+                dict(
+                    task=t,
+                    block=scene.tasks[t].block,
+                    arm=robot.arms[a].name,
+                    x=float(g[0]),
+                    y=float(g[1]),
+                    theta=float(g[2]),
+                )
+                for (t, a), g in zip(layout.grasp_owner, grasps, strict=True)
+            ],
+            handovers=handovers,
+            keyframes=keyframes,
+            joint_names=list(robot.joint_names),
+            trajectory=o.trajectory,
+            objective=float(o.objective),
+            iterations=int(o.iterations),
+            history=dict(
+                objective=o.history.objective[:n_it],
+                grad_norm=o.history.grad_norm[:n_it],
+                step_size=o.history.step_size[:n_it],
+                inner_iterations=o.history.lower_iterations[:n_it],
+            ),
             costs={name: float(v) for name, v in o.costs.items()},
-            ik_position_error_mm=1e3 * o.ik_position_error, ik_angle_error_deg=np.degrees(o.ik_angle_error),
-            clearance=o.clearance, solve_time_s=elapsed,
+            ik_position_error_mm=1e3 * o.ik_position_error,
+            ik_angle_error_deg=np.degrees(o.ik_angle_error),
+            clearance=o.clearance,
+            solve_time_s=elapsed,
             starts=dict(objectives=out.objective, statuses=statuses, best=best),
-            x_top=o.x_top, x_pose=o.x_pose,
+            x_top=o.x_top,
+            x_pose=o.x_pose,
         )
 
 
@@ -164,8 +208,9 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
 
 # -- jitted derivative helpers ------------------------------------------------------------------------------
 def _warm(levels, options, arrays, weights, x_top):
-    x_motion, x_pose = lower_warm_start(levels, options, arrays, weights, jax.lax.stop_gradient(x_top),
-                                        home_pose(levels.layout, arrays))
+    x_motion, x_pose = lower_warm_start(
+        levels, options, arrays, weights, jax.lax.stop_gradient(x_top), home_pose(levels.layout, arrays)
+    )
     return x_motion, x_pose
 
 
@@ -190,8 +235,10 @@ _lower_solution = jax.jit(_lower_solution_impl, static_argnums=(0, 1))
 
 def block_trajectories(problem: PlanningProblem, result: PlanResult) -> tuple[np.ndarray, np.ndarray]:
     """World poses of every block at every step of a plan: rotations `(T, B, 3, 3)`, positions `(T, B, 3)`."""
-    return tuple(np.asarray(a) for a in _block_poses(problem.levels, problem.arrays, jnp.asarray(result.x_top),
-                                                     jnp.asarray(result.trajectory)))
+    return tuple(
+        np.asarray(a)
+        for a in _block_poses(problem.levels, problem.arrays, jnp.asarray(result.x_top), jnp.asarray(result.trajectory))
+    )
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -202,8 +249,14 @@ def _block_poses(levels: PlannerLevels, arrays: ProblemArrays, x_top, q):
 
     def at_step(q_i, step):
         r_tcp, p_tcp, _ = tcp_and_spheres(levels.robot, q_i)
-        data = (arrays.block_mode[step], arrays.block_rot[step], arrays.block_pos[step], arrays.block_arm[step],
-                arrays.block_grasp[step], arrays.block_handover[step])
+        data = (
+            arrays.block_mode[step],
+            arrays.block_rot[step],
+            arrays.block_pos[step],
+            arrays.block_arm[step],
+            arrays.block_grasp[step],
+            arrays.block_handover[step],
+        )
         return terms.block_poses(arrays, data, grasps, h_rot, h_pos, r_tcp, p_tcp)
 
     return jax.vmap(at_step)(q, jnp.arange(q.shape[0]))

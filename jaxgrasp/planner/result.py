@@ -8,8 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-STATUS_NAMES = {0: "converged", 1: "max_iterations", 2: "lower_level_not_converged", 3: "line_search_failed",
-                4: "nonfinite"}
+STATUS_NAMES = {
+    0: "converged",
+    1: "max_iterations",
+    2: "lower_level_not_converged",
+    3: "line_search_failed",
+    4: "nonfinite",
+}
 IK_POSITION_TOLERANCE_MM = 1.0
 IK_ANGLE_TOLERANCE_DEG = 1.0
 PENETRATION_TOLERANCE_M = 1e-4
@@ -66,8 +71,11 @@ class PlanResult:
 
 
 def feasible(ik_mm, ik_deg, min_clearance) -> bool:
-    return bool(np.max(ik_mm, initial=0) <= IK_POSITION_TOLERANCE_MM and np.max(ik_deg, initial=0)
-                <= IK_ANGLE_TOLERANCE_DEG and min_clearance >= -PENETRATION_TOLERANCE_M)
+    return bool(
+        np.max(ik_mm, initial=0) <= IK_POSITION_TOLERANCE_MM
+        and np.max(ik_deg, initial=0) <= IK_ANGLE_TOLERANCE_DEG
+        and min_clearance >= -PENETRATION_TOLERANCE_M
+    )
 
 
 def _plain(value):

@@ -10,8 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..multilevel import DenseHessian, History, NewtonOptions, newton
-from ..robots.kinematics import tcp_and_spheres
 from ..objectives import rotation_angle
+from ..robots.kinematics import tcp_and_spheres
 from . import terms
 from .layout import Layout, ProblemArrays
 from .levels import PlannerLevels, tolerances
@@ -78,8 +78,14 @@ def home_pose(layout: Layout, arrays: ProblemArrays) -> jax.Array:
     return jnp.concatenate([arrays.q_home[jnp.asarray(layout.arm_joints[k.arm])] for k in layout.keyframes])
 
 
-def lower_warm_start(levels: PlannerLevels, options: PlanOptions, arrays: ProblemArrays, weights: Weights,
-                     x_top: jax.Array, x_pose0: jax.Array):
+def lower_warm_start(
+    levels: PlannerLevels,
+    options: PlanOptions,
+    arrays: ProblemArrays,
+    weights: Weights,
+    x_top: jax.Array,
+    x_pose0: jax.Array,
+):
     """Warm starts for the lower levels: keyframes solved for x_top, joined by straight lines."""
     params = (arrays, weights)
     pose_level = levels.problem(options).levels[1]
@@ -87,14 +93,24 @@ def lower_warm_start(levels: PlannerLevels, options: PlanOptions, arrays: Proble
     x_pose, _, _ = newton.newton_minimize(
         lambda x, aux: (pose_level.objective(x, (), (x_top,), params), aux, no_lower),
         lambda x, aux: DenseHessian().newton_system(pose_level.objective, None, x, (), (x_top,), params),
-        x_pose0, (), weights.tol_pose, NewtonOptions(max_steps=options.max_pose_iterations),
+        x_pose0,
+        (),
+        weights.tol_pose,
+        NewtonOptions(max_steps=options.max_pose_iterations),
     )
     return initial_motion(levels.layout, arrays, x_pose), x_pose
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
-def solve_core(levels: PlannerLevels, options: PlanOptions, arrays: ProblemArrays, weights: Weights,
-               x_top0: jax.Array, x_pose0: jax.Array, x_motion0: jax.Array | None = None) -> SolveOutput:
+def solve_core(
+    levels: PlannerLevels,
+    options: PlanOptions,
+    arrays: ProblemArrays,
+    weights: Weights,
+    x_top0: jax.Array,
+    x_pose0: jax.Array,
+    x_motion0: jax.Array | None = None,
+) -> SolveOutput:
     """Solve the trilevel problem from a grasp guess `x_top0` and keyframe guess `x_pose0` (pure, vmappable).
 
     Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines.
@@ -121,12 +137,25 @@ def solve_core(levels: PlannerLevels, options: PlanOptions, arrays: ProblemArray
     clearance = jax.vmap(lambda qi, s: terms.min_clearance(levels.robot, arrays, qi, s, grasps, h_rot, h_pos))(
         q, jnp.arange(q.shape[0])
     )
-    groups = jnp.sum(jax.vmap(lambda qi, s: terms.step_collision_groups(
-        levels.robot, arrays, qi, s, grasps, h_rot, h_pos, weights))(q, jnp.arange(q.shape[0])), axis=0)
+    groups = jnp.sum(
+        jax.vmap(lambda qi, s: terms.step_collision_groups(levels.robot, arrays, qi, s, grasps, h_rot, h_pos, weights))(
+            q, jnp.arange(q.shape[0])
+        ),
+        axis=0,
+    )
     costs = {**costs, **{f"collision_{name}": groups[i] for i, name in enumerate(terms.PAIR_GROUPS)}}
     return SolveOutput(
-        x_top=x_top, x_pose=x_pose, trajectory=q, objective=sol.stats.objective, status=sol.stats.status,
-        iterations=sol.stats.iterations, grad_norm=sol.stats.grad_norm, lower_ok=sol.lower_ok,
-        history=sol.stats.history, costs=costs, ik_position_error=pos_err, ik_angle_error=ang_err,
+        x_top=x_top,
+        x_pose=x_pose,
+        trajectory=q,
+        objective=sol.stats.objective,
+        status=sol.stats.status,
+        iterations=sol.stats.iterations,
+        grad_norm=sol.stats.grad_norm,
+        lower_ok=sol.lower_ok,
+        history=sol.stats.history,
+        costs=costs,
+        ik_position_error=pos_err,
+        ik_angle_error=ang_err,
         clearance=clearance,
     )

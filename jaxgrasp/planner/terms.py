@@ -26,8 +26,13 @@ def exp_so3(omega: jax.Array) -> jax.Array:
     theta = jnp.sqrt(safe)
     a = jnp.where(small, 1 - theta_sq / 6, jnp.sin(theta) / theta)
     b = jnp.where(small, 0.5 - theta_sq / 24, (1 - jnp.cos(theta)) / safe)
-    k = jnp.stack([jnp.stack([0 * omega[0], -omega[2], omega[1]]), jnp.stack([omega[2], 0 * omega[0], -omega[0]]),
-                   jnp.stack([-omega[1], omega[0], 0 * omega[0]])])
+    k = jnp.stack(
+        [
+            jnp.stack([0 * omega[0], -omega[2], omega[1]]),
+            jnp.stack([omega[2], 0 * omega[0], -omega[0]]),
+            jnp.stack([-omega[1], omega[0], 0 * omega[0]]),
+        ]
+    )
     return jnp.eye(3, dtype=omega.dtype) + a * k + b * (k @ k)
 
 
@@ -97,8 +102,14 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
     """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs."""
     r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
     radii = robot.sphere_radius.astype(q.dtype)
-    step_data = (arrays.block_mode[step], arrays.block_rot[step], arrays.block_pos[step], arrays.block_arm[step],
-                 arrays.block_grasp[step], arrays.block_handover[step])
+    step_data = (
+        arrays.block_mode[step],
+        arrays.block_rot[step],
+        arrays.block_pos[step],
+        arrays.block_arm[step],
+        arrays.block_grasp[step],
+        arrays.block_handover[step],
+    )
     r_b, p_b = block_poses(arrays, step_data, grasps, h_rot, h_pos, r_tcp, p_tcp)
     block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
     block_radii = arrays.block_sphere_radius.astype(q.dtype)
@@ -109,8 +120,12 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
     table = arrays.table_height.astype(q.dtype)
     pairs = []
     # robot - obstacles, robot - table
-    pairs.append((sphere_clearance(centres[:, None], radii[:, None], obs_c[None], obs_r[None]),
-                  jnp.broadcast_to(moves[:, None], (radii.shape[0], obs_r.shape[0]))))
+    pairs.append(
+        (
+            sphere_clearance(centres[:, None], radii[:, None], obs_c[None], obs_r[None]),
+            jnp.broadcast_to(moves[:, None], (radii.shape[0], obs_r.shape[0])),
+        )
+    )
     pairs.append((plane_clearance(centres, radii, table), arrays.robot_table_active[step] & arrays.has_table))
     # robot - blocks (the holding gripper excluded around its contact)
     rb = sphere_clearance(centres[:, None, None], radii[:, None, None], block_centres[None], block_radii[None])
@@ -119,8 +134,12 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
     bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
     pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
     pairs.append((plane_clearance(block_centres, block_radii, table), block_moving[:, None] & valid & arrays.has_table))
-    bb = sphere_clearance(block_centres[:, :, None, None], block_radii[:, :, None, None],
-                          block_centres[None, None], block_radii[None, None])
+    bb = sphere_clearance(
+        block_centres[:, :, None, None],
+        block_radii[:, :, None, None],
+        block_centres[None, None],
+        block_radii[None, None],
+    )
     bb_active = arrays.block_block_active[step][:, None, :, None] & valid[:, :, None, None] & valid[None, None]
     pairs.append((bb, bb_active))
     # robot self-collision (includes arm - arm)
@@ -142,16 +161,17 @@ def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sph
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
 
 
-PAIR_GROUPS = ("robot_obstacle", "robot_table", "robot_block", "block_obstacle", "block_table", "block_block",
-               "self")
+PAIR_GROUPS = ("robot_obstacle", "robot_table", "robot_block", "block_obstacle", "block_table", "block_block", "self")
 
 
 def step_collision_groups(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights) -> jax.Array:
     """Collision cost per pair group `(len(PAIR_GROUPS),)` at one step (for diagnostics)."""
-    return jnp.stack([
-        w.collision * jnp.sum(jnp.where(a, jnp.maximum(w.collision_margin - c, 0.0), 0.0) ** 2)
-        for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
-    ])
+    return jnp.stack(
+        [
+            w.collision * jnp.sum(jnp.where(a, jnp.maximum(w.collision_margin - c, 0.0), 0.0) ** 2)
+            for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
+        ]
+    )
 
 
 def step_collision(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
@@ -173,8 +193,14 @@ def _robot_mask(k, sphere_mask, robot, shape):
 
 def min_clearance(robot, arrays, q, step, grasps, h_rot, h_pos):
     """Smallest active clearance (m) at one step (+inf if nothing is active)."""
-    return jnp.min(jnp.stack([jnp.min(jnp.where(a, c, jnp.inf)) for c, a in
-                              step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)]))
+    return jnp.min(
+        jnp.stack(
+            [
+                jnp.min(jnp.where(a, c, jnp.inf))
+                for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
+            ]
+        )
+    )
 
 
 def limits(arrays: ProblemArrays, q):

@@ -11,7 +11,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-
 from .robot import HINGE, Robot
 
 
@@ -30,9 +29,7 @@ def quat_to_matrix(quat: jax.Array) -> jax.Array:
 
 def axis_angle_to_matrix(axis: jax.Array, angle: jax.Array) -> jax.Array:
     """Rodrigues' formula for a unit `axis` (3,) and a scalar `angle`."""
-    k = jnp.array(
-        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], dtype=angle.dtype
-    )
+    k = jnp.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], dtype=angle.dtype)
     return jnp.eye(3, dtype=angle.dtype) + jnp.sin(angle) * k + (1 - jnp.cos(angle)) * (k @ k)
 
 

@@ -26,8 +26,7 @@ def load_robot(name_or_path: str | os.PathLike) -> Robot:
     path = Path(key).expanduser()
     if path.suffix.lower() not in (".xml", ".urdf"):
         raise RobotError(
-            f"unknown robot {key!r}: use one of {sorted(BUILTIN_ROBOTS)} or a path to an .xml (MJCF) "
-            "or .urdf file"
+            f"unknown robot {key!r}: use one of {sorted(BUILTIN_ROBOTS)} or a path to an .xml (MJCF) or .urdf file"
         )
     if not path.is_file():
         raise RobotError(f"robot file {str(path)!r} does not exist")

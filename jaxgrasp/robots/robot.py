@@ -186,8 +186,10 @@ def robot_from_mjmodel(
     parent = tuple(int(p) for p in model.body_parentid)
     for j in range(model.njnt):
         if int(model.jnt_type[j]) not in (HINGE, SLIDE):
-            raise RobotError(f"{name}: joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is "
-                             "not a hinge or slide joint; only fixed-base robots are supported")
+            raise RobotError(
+                f"{name}: joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is "
+                "not a hinge or slide joint; only fixed-base robots are supported"
+            )
     arms, q_min, q_max, offset = [], [], [], 0
     for arm_name, data in texts.items():
         fields = _parse_arm_text(name, arm_name, data)
@@ -199,7 +201,7 @@ def robot_from_mjmodel(
                 raise RobotError(f"{name}: arm {arm_name!r} names joint {jn!r}, which the model lacks")
             if int(model.jnt_type[j]) != HINGE:
                 raise RobotError(f"{name}: arm joint {jn!r} must be a hinge joint")
-            lo, hi = (model.jnt_range[j] if model.jnt_limited[j] else (-2 * np.pi, 2 * np.pi))
+            lo, hi = model.jnt_range[j] if model.jnt_limited[j] else (-2 * np.pi, 2 * np.pi)
             q_min.append(lo)
             q_max.append(hi)
             qpos_idx.append(int(model.jnt_qposadr[j]))
@@ -207,23 +209,34 @@ def robot_from_mjmodel(
         if tcp < 0:
             raise RobotError(f"{name}: arm {arm_name!r} names TCP site {fields['tcp']!r}, which the model lacks")
         gripper_name = fields.get("gripper")
-        gripper = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, gripper_name) if gripper_name
-                   else int(model.site_bodyid[tcp]))
+        gripper = (
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, gripper_name)
+            if gripper_name
+            else int(model.site_bodyid[tcp])
+        )
         if gripper < 0:
             raise RobotError(f"{name}: arm {arm_name!r} names gripper body {gripper_name!r}, which the model lacks")
         first_body = int(model.jnt_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint_names[0])])
-        arms.append(Arm(
-            name=arm_name, joint_names=joint_names, qpos_indices=tuple(qpos_idx),
-            q_indices=tuple(range(offset, offset + len(joint_names))), tcp_site=int(tcp), tcp_name=fields["tcp"],
-            gripper_bodies=_subtree(parent, gripper), chain_bodies=_subtree(parent, first_body),
-        ))
+        arms.append(
+            Arm(
+                name=arm_name,
+                joint_names=joint_names,
+                qpos_indices=tuple(qpos_idx),
+                q_indices=tuple(range(offset, offset + len(joint_names))),
+                tcp_site=int(tcp),
+                tcp_name=fields["tcp"],
+                gripper_bodies=_subtree(parent, gripper),
+                chain_bodies=_subtree(parent, first_body),
+            )
+        )
         offset += len(joint_names)
 
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
     qpos_home = np.array(model.key_qpos[key] if key >= 0 else model.qpos0, dtype=np.float64)
 
-    spheres = [g for g in range(model.ngeom)
-               if model.geom_group[g] == SPHERE_GROUP and int(model.geom_type[g]) == SPHERE]
+    spheres = [
+        g for g in range(model.ngeom) if model.geom_group[g] == SPHERE_GROUP and int(model.geom_type[g]) == SPHERE
+    ]
     if not spheres:
         raise RobotError(f"{name}: no collision spheres (sphere geoms in group {SPHERE_GROUP})")
     sphere_body = tuple(int(model.geom_bodyid[g]) for g in spheres)
@@ -247,8 +260,9 @@ def robot_from_mjmodel(
 
     tree = KinematicTree(
         parent=parent,
-        body_joints=tuple(tuple(range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]))
-                          for b in range(model.nbody)),
+        body_joints=tuple(
+            tuple(range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b])) for b in range(model.nbody)
+        ),
         joint_type=tuple(int(t) for t in model.jnt_type),
         joint_qposadr=tuple(int(a) for a in model.jnt_qposadr),
     )
@@ -262,8 +276,9 @@ def robot_from_mjmodel(
         self_pairs=jnp.asarray(np.array(pairs, dtype=np.int32).reshape(-1, 2)),
         name=name,
         arms=tuple(arms),
-        body_names=tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
-                         for b in range(model.nbody)),
+        body_names=tuple(
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in range(model.nbody)
+        ),
         sphere_body=sphere_body,
         tree=tree,
     )

@@ -192,9 +192,7 @@ def mjcf_from_urdf(path: str | os.PathLike, tcp_link: str | None = None) -> str:
     )
     default = ET.SubElement(mjcf, "default")
     flags = {"contype": "0", "conaffinity": "0", "density": "0"}
-    ET.SubElement(
-        ET.SubElement(default, "default", {"class": "visual"}), "geom", group="1", **flags
-    )
+    ET.SubElement(ET.SubElement(default, "default", {"class": "visual"}), "geom", group="1", **flags)
     sphere_class = ET.SubElement(default, "default", {"class": "sphere"})
     ET.SubElement(sphere_class, "geom", type="sphere", group="3", rgba="0.9 0.3 0.2 0.35", **flags)
     arm_data = f"joints={' '.join(arm_joints)};tcp=tcp;gripper={tcp_link}"
@@ -223,15 +221,11 @@ def mjcf_from_urdf(path: str | os.PathLike, tcp_link: str | None = None) -> str:
         for item in link.visuals:
             _visual_geom(body, item)
         spheres = [s for c in link.collisions for s in _primitive_spheres(c.geometry, _origin(c))]
-        spheres = spheres or [
-            s for v in link.visuals for s in _primitive_spheres(v.geometry, _origin(v))
-        ]
+        spheres = spheres or [s for v in link.visuals for s in _primitive_spheres(v.geometry, _origin(v))]
         if not spheres and children[link_name]:
             spheres = _chain_spheres([_origin(j)[:3, 3] for j in children[link_name]])
         for centre, radius in spheres:
-            ET.SubElement(
-                body, "geom", {"class": "sphere", "pos": _num(centre), "size": _num(radius)}
-            )
+            ET.SubElement(body, "geom", {"class": "sphere", "pos": _num(centre), "size": _num(radius)})
         if link_name == tcp_link:
             ET.SubElement(body, "site", name="tcp", pos="0 0 0", size="0.005")
         for child in children[link_name]:

@@ -47,9 +47,7 @@ def check_references(scene: Scene) -> None:
     if scene.table is None:
         return
     height = scene.table.height
-    poses = [
-        (f"blocks[{i}].position", b.position, b.quat, b.size) for i, b in enumerate(scene.blocks)
-    ]
+    poses = [(f"blocks[{i}].position", b.position, b.quat, b.size) for i, b in enumerate(scene.blocks)]
     poses += [
         (f"tasks[{i}].place_position", t.place_position, t.place_quat, scene.block(t.block).size)
         for i, t in enumerate(scene.tasks)

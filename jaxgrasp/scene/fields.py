@@ -66,14 +66,11 @@ class Fields:
         for key in value:
             if key not in keys:
                 raise SceneError(
-                    f"{self.label}: {join(path, key)}: unknown key{closest(key, keys)}; "
-                    f"known keys: {', '.join(keys)}"
+                    f"{self.label}: {join(path, key)}: unknown key{closest(key, keys)}; known keys: {', '.join(keys)}"
                 )
         for key in required:
             if key not in value:
-                raise SceneError(
-                    f"{self.label}: {join(path, key)} is missing: expected {keys[key]}"
-                )
+                raise SceneError(f"{self.label}: {join(path, key)} is missing: expected {keys[key]}")
         return value
 
     def tables(self, value, path: str) -> list[dict]:
@@ -110,8 +107,7 @@ class Fields:
         """Unit quaternion from `rpy_key` or `quat_key` of `data`; identity if neither is given."""
         if rpy_key in data and quat_key in data:
             raise SceneError(
-                f"{self.label}: {join(path, rpy_key)} and {join(path, quat_key)}: "
-                f"expected one of them, not both"
+                f"{self.label}: {join(path, rpy_key)} and {join(path, quat_key)}: expected one of them, not both"
             )
         if rpy_key in data:
             return quat_from_rpy(self.vector(data[rpy_key], join(path, rpy_key), 3))
@@ -119,7 +115,5 @@ class Fields:
             return np.array([1.0, 0.0, 0.0, 0.0])
         quat = self.vector(data[quat_key], join(path, quat_key), 4)
         if np.linalg.norm(quat) < 1e-9:
-            raise self.error(
-                join(path, quat_key), data[quat_key], "a nonzero quaternion [w, x, y, z]"
-            )
+            raise self.error(join(path, quat_key), data[quat_key], "a nonzero quaternion [w, x, y, z]")
         return normalize_quat(quat)

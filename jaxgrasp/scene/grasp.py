@@ -18,9 +18,7 @@ def tcp_in_block(p: jax.Array) -> tuple[jax.Array, jax.Array]:
     x, y, theta = p[0], p[1], p[2]
     c, s = jnp.cos(theta), jnp.sin(theta)
     zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    r_block_tcp = jnp.stack(
-        [jnp.stack([c, zero, s]), jnp.stack([s, zero, -c]), jnp.stack([zero, one, zero])]
-    )
+    r_block_tcp = jnp.stack([jnp.stack([c, zero, s]), jnp.stack([s, zero, -c]), jnp.stack([zero, one, zero])])
     return r_block_tcp, jnp.stack([x, y, zero])
 
 

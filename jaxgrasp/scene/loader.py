@@ -108,18 +108,12 @@ def scene_from_dict(data: dict, source: Path | None = None) -> Scene:
     if "table" in top:
         table_data = fields.table(top["table"], "table", _TABLE_KEYS, required=("height",))
         table = Table(fields.number(table_data["height"], "table.height"))
-    blocks = [
-        _block(fields, item, f"blocks[{i}]")
-        for i, item in enumerate(fields.tables(top["blocks"], "blocks"))
-    ]
+    blocks = [_block(fields, item, f"blocks[{i}]") for i, item in enumerate(fields.tables(top["blocks"], "blocks"))]
     obstacles = []
     if "obstacles" in top and top["obstacles"] != []:
         items = fields.tables(top["obstacles"], "obstacles")
         obstacles = [_obstacle(fields, item, f"obstacles[{i}]", i) for i, item in enumerate(items)]
-    tasks = [
-        _task(fields, item, f"tasks[{i}]", steps)
-        for i, item in enumerate(fields.tables(top["tasks"], "tasks"))
-    ]
+    tasks = [_task(fields, item, f"tasks[{i}]", steps) for i, item in enumerate(fields.tables(top["tasks"], "tasks"))]
     scene = Scene(
         name=name,
         source=source,
@@ -158,9 +152,7 @@ def _robot(fields: Fields, value, source: Path | None) -> str:
     path = Path(name).expanduser()
     if path.suffix.lower() not in ROBOT_SUFFIXES:
         known = ", ".join(show(r) for r in BUILTIN_ROBOTS)
-        raise fields.error(
-            "robot", value, f"a built-in robot ({known}) or a path to an .xml (MJCF) or .urdf file"
-        )
+        raise fields.error("robot", value, f"a built-in robot ({known}) or a path to an .xml (MJCF) or .urdf file")
     path = ((source.parent if source is not None else Path.cwd()) / path).resolve()
     if not path.is_file():
         raise fields.error("robot", value, f"an existing robot file (looked for {path})")

@@ -45,8 +45,7 @@ def _check_task(fields: Fields, steps: int, task: Task, path: str) -> None:
             raise fields.error(
                 f"{path}.handovers[{k}].arm",
                 handover.arm,
-                f"an arm other than {show(holder)}, which already holds the block at step "
-                f"{handover.step}",
+                f"an arm other than {show(holder)}, which already holds the block at step {handover.step}",
             )
         holder = handover.arm
 
@@ -73,9 +72,7 @@ def _check_arms_hold_one_block(fields: Fields, scene: Scene) -> None:
             held.setdefault(arm, []).append((start, end, i))
     for arm, intervals in held.items():
         intervals.sort()
-        for (start, end, i), (next_start, next_end, j) in zip(
-            intervals, intervals[1:], strict=False
-        ):
+        for (start, end, i), (next_start, next_end, j) in zip(intervals, intervals[1:], strict=False):
             if next_start <= end:
                 raise SceneError(
                     f"{fields.label}: tasks[{j}]: arm {show(arm)} holds block "
@@ -109,11 +106,7 @@ def block_pose_at_pick(scene: Scene, task_index: int) -> tuple[np.ndarray, np.nd
     on the same block that places it before this pick.
     """
     task = scene.tasks[task_index]
-    earlier = [
-        scene.tasks[i]
-        for i in scene.tasks_of_block(task.block)
-        if scene.tasks[i].place_step < task.pick_step
-    ]
+    earlier = [scene.tasks[i] for i in scene.tasks_of_block(task.block) if scene.tasks[i].place_step < task.pick_step]
     if earlier:
         last = max(earlier, key=lambda t: t.place_step)
         return last.place_position, last.place_quat

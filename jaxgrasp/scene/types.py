@@ -116,9 +116,7 @@ class Task:
     def __post_init__(self):
         what = f"task of block {self.block!r}"
         _set(self, "place_position", _frozen(self.place_position, (3,), f"{what} place_position"))
-        _set(
-            self, "place_quat", _frozen(normalize_quat(self.place_quat), (4,), f"{what} place_quat")
-        )
+        _set(self, "place_quat", _frozen(normalize_quat(self.place_quat), (4,), f"{what} place_quat"))
         _set(self, "handovers", tuple(self.handovers))
         if self.grasp_guess is not None:
             _set(self, "grasp_guess", _frozen(self.grasp_guess, (3,), f"{what} grasp_guess"))

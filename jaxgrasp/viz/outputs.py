@@ -12,16 +12,22 @@ from ..scene import Scene, quat_from_matrix
 from .plots import plot_convergence, plot_joints
 
 
-def write_plan_outputs(result: PlanResult, scene: Scene, out: Path, render: bool = True,
-                       problem: PlanningProblem | None = None) -> list[Path]:
+def write_plan_outputs(
+    result: PlanResult, scene: Scene, out: Path, render: bool = True, problem: PlanningProblem | None = None
+) -> list[Path]:
     """Write plan.json, convergence.png, joints.png and (with `render`) plan.gif and keyframes.png."""
     out = Path(out)
     paths = [out / "plan.json", out / "convergence.png", out / "joints.png"]
     result.save_json(paths[0])
-    plot_convergence(np.asarray(result.history["objective"]), np.asarray(result.history["grad_norm"]), paths[1],
-                     title=f"{scene.name}: top-level objective")
-    plot_joints(result.trajectory, result.joint_names, paths[2],
-                keyframe_steps=sorted({k["step"] for k in result.keyframes}))
+    plot_convergence(
+        np.asarray(result.history["objective"]),
+        np.asarray(result.history["grad_norm"]),
+        paths[1],
+        title=f"{scene.name}: top-level objective",
+    )
+    plot_joints(
+        result.trajectory, result.joint_names, paths[2], keyframe_steps=sorted({k["step"] for k in result.keyframes})
+    )
     if render:
         paths += render_plan(result, scene, out, problem)
     return paths
@@ -39,8 +45,15 @@ def render_plan(result: PlanResult, scene: Scene, out: Path, problem: PlanningPr
         BlockTrack(size=block.size, positions=poss[:, b], quats=quat_from_matrix(rots[:, b]))
         for b, block in enumerate(scene.blocks)
     ]
-    frames = render_frames(robot_xml_path(scene.robot), qpos, blocks=tracks, spheres=scene.obstacle_spheres(),
-                           table_height=scene.table.height if scene.table else None, width=480, height=360)
+    frames = render_frames(
+        robot_xml_path(scene.robot),
+        qpos,
+        blocks=tracks,
+        spheres=scene.obstacle_spheres(),
+        table_height=scene.table.height if scene.table else None,
+        width=480,
+        height=360,
+    )
     key_steps = sorted({0, *(k["step"] for k in result.keyframes), len(qpos) - 1})
     gif, strip = out / "plan.gif", out / "keyframes.png"
     save_gif(frames, gif, fps=8)

@@ -18,9 +18,7 @@ from matplotlib.ticker import MaxNLocator
 from jaxgrasp.errors import JaxgraspError
 
 
-def plot_convergence(
-    objective: np.ndarray, grad_norm: np.ndarray, path: str | Path, title: str = ""
-) -> None:
+def plot_convergence(objective: np.ndarray, grad_norm: np.ndarray, path: str | Path, title: str = "") -> None:
     """Plot the top-level objective and gradient norm per iteration, both on log scales.
 
     The left panel shows f_i - min_j f_j + eps, eps = 1e-12 * max(1, |min f|), so that the best
@@ -36,8 +34,7 @@ def plot_convergence(
     grad_norm = np.asarray(grad_norm, dtype=float)
     if objective.ndim != 1 or grad_norm.shape != objective.shape:
         raise JaxgraspError(
-            f"objective and grad_norm must be (iters,) of one length, got {objective.shape} "
-            f"and {grad_norm.shape}"
+            f"objective and grad_norm must be (iters,) of one length, got {objective.shape} and {grad_norm.shape}"
         )
     iters = np.arange(objective.shape[0])
     best = objective.min()
@@ -75,8 +72,7 @@ def plot_joints(
     trajectory = np.asarray(trajectory, dtype=float)
     if trajectory.ndim != 2 or trajectory.shape[1] != len(joint_names):
         raise JaxgraspError(
-            f"trajectory must be (n+1, dof) with dof = {len(joint_names)} joint names, "
-            f"got {trajectory.shape}"
+            f"trajectory must be (n+1, dof) with dof = {len(joint_names)} joint names, got {trajectory.shape}"
         )
     dof = trajectory.shape[1]
     steps = np.arange(trajectory.shape[0])
@@ -119,9 +115,7 @@ def plot_velocity_sq(trajectories: Mapping[str, np.ndarray], path: str | Path) -
     for label, trajectory in trajectories.items():
         trajectory = np.asarray(trajectory, dtype=float)
         if trajectory.ndim != 2 or trajectory.shape[0] < 2:
-            raise JaxgraspError(
-                f"trajectory {label!r} must be (n+1, dof) with n >= 1, got {trajectory.shape}"
-            )
+            raise JaxgraspError(f"trajectory {label!r} must be (n+1, dof) with n >= 1, got {trajectory.shape}")
         velocity_sq = np.sum(np.diff(trajectory, axis=0) ** 2, axis=1)
         ax.plot(np.arange(velocity_sq.shape[0]), velocity_sq, label=label)
     ax.set(xlabel="step", ylabel="sum of squared joint velocities [rad²/step²]")

@@ -53,9 +53,7 @@ class BlockTrack:
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise JaxgraspError(f"BlockTrack.positions must be (T, 3), got {positions.shape}")
         if quats.shape != (positions.shape[0], 4):
-            raise JaxgraspError(
-                f"BlockTrack.quats must be (T, 4) = {(positions.shape[0], 4)}, got {quats.shape}"
-            )
+            raise JaxgraspError(f"BlockTrack.quats must be (T, 4) = {(positions.shape[0], 4)}, got {quats.shape}")
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "positions", positions)
         object.__setattr__(self, "quats", quats)
@@ -98,20 +96,14 @@ def render_frames(
     robot = spec.compile()
     qpos = np.asarray(qpos, dtype=float)
     if qpos.ndim != 2 or qpos.shape[1] != robot.nq or qpos.shape[0] == 0:
-        raise JaxgraspError(
-            f"qpos must be (T, nq) with T >= 1 and nq = {robot.nq}, got {qpos.shape}"
-        )
+        raise JaxgraspError(f"qpos must be (T, nq) with T >= 1 and nq = {robot.nq}, got {qpos.shape}")
     num_frames = qpos.shape[0]
     for i, block in enumerate(blocks):
         if block.positions.shape[0] != num_frames:
-            raise JaxgraspError(
-                f"blocks[{i}] has {block.positions.shape[0]} poses but qpos has {num_frames} frames"
-            )
+            raise JaxgraspError(f"blocks[{i}] has {block.positions.shape[0]} poses but qpos has {num_frames} frames")
     spheres = np.zeros((0, 4)) if spheres is None else np.asarray(spheres, dtype=float)
     if spheres.ndim != 2 or spheres.shape[1] != 4:
-        raise JaxgraspError(
-            f"spheres must be (K, 4) rows of (x, y, z, radius), got {spheres.shape}"
-        )
+        raise JaxgraspError(f"spheres must be (K, 4) rows of (x, y, z, radius), got {spheres.shape}")
 
     points = np.concatenate(
         [_robot_points(robot, qpos)]
@@ -148,9 +140,7 @@ def render_frames(
                 data.mocap_pos[mocap_id] = block.positions[t]
                 data.mocap_quat[mocap_id] = block.quats[t]
             mujoco.mj_forward(model, data)
-            mujoco.mjv_updateScene(
-                model, data, option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scene
-            )
+            mujoco.mjv_updateScene(model, data, option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scene)
             mujoco.mjr_render(viewport, scene, context)
             mujoco.mjr_readPixels(frames[t], None, viewport, context)
     finally:
@@ -174,14 +164,10 @@ def save_gif(frames: np.ndarray, path: str | Path, fps: float = 10) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    images[0].save(
-        path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
-    )
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
 
 
-def save_keyframe_strip(
-    frames: np.ndarray, path: str | Path, indices: Sequence[int], gap: int = 4
-) -> None:
+def save_keyframe_strip(frames: np.ndarray, path: str | Path, indices: Sequence[int], gap: int = 4) -> None:
     """Write the frames at `indices` side by side, separated by `gap` white columns, as one PNG.
 
     Args:
@@ -259,12 +245,8 @@ def _add_scene(
             **no_contact,
         )
     for i, block in enumerate(blocks):
-        body = world.add_body(
-            name=f"viz_block_{i}", mocap=True, pos=block.positions[0], quat=block.quats[0]
-        )
-        body.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_BOX, size=0.5 * block.size, rgba=block.rgba, **no_contact
-        )
+        body = world.add_body(name=f"viz_block_{i}", mocap=True, pos=block.positions[0], quat=block.quats[0])
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=0.5 * block.size, rgba=block.rgba, **no_contact)
     reach = float(np.linalg.norm(hi - lo)) + 1.0
     world.add_light(
         name="viz_sun",
@@ -289,9 +271,7 @@ def _add_scene(
     spec.visual.global_.offheight = max(spec.visual.global_.offheight, height)
 
 
-def _free_camera(
-    model: mujoco.MjModel, lo: np.ndarray, hi: np.ndarray, overrides: dict | None
-) -> mujoco.MjvCamera:
+def _free_camera(model: mujoco.MjModel, lo: np.ndarray, hi: np.ndarray, overrides: dict | None) -> mujoco.MjvCamera:
     """A free camera that sees the whole box [lo, hi] (3,) each, with `overrides` applied."""
     overrides = dict(overrides or {})
     unknown = set(overrides) - set(_CAMERA_KEYS)
@@ -324,9 +304,7 @@ def _gl_context(width: int, height: int):
     # display.
     backend = os.environ.setdefault("MUJOCO_GL", "egl").lower()
     if backend not in _GL_MODULES:
-        raise JaxgraspError(
-            f"MUJOCO_GL={backend!r} cannot render; use one of {sorted(_GL_MODULES)}"
-        )
+        raise JaxgraspError(f"MUJOCO_GL={backend!r} cannot render; use one of {sorted(_GL_MODULES)}")
     try:
         return importlib.import_module(_GL_MODULES[backend]).GLContext(width, height)
     except (ImportError, OSError, RuntimeError) as err:
