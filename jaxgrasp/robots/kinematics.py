@@ -2,7 +2,8 @@
 
 `mjx.kinematics` is general (and is the reference these functions are tested equal to), but the planner
 evaluates kinematics and its derivatives thousands of times per solve. Here the fixed tree is unrolled at
-trace time into a straight line of 3x3 products, which is about 10x to 100x faster, for derivatives too.
+trace time into a straight line of 3x3 products, which composes well with vmap, jacfwd and hessian
+(benchmarks/RESULTS.md has the measured costs).
 Frames are rotation matrices `R_world_body` and positions `p_world_body`.
 """
 
