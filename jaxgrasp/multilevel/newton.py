@@ -154,8 +154,9 @@ def newton_minimize(
         gnorm = _norm(g_t)
         it = s.it + 1
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
-        stalled = (it > 0) & (t == 1) & (s.f - f_t <= options.objective_rtol * (1 + jnp.abs(f_t)))
-        done = (gnorm <= tol) | stalled
+        done = gnorm <= tol
+        if options.objective_rtol > 0:  # static option
+            done = done | ((it > 0) & (t == 1) & (s.f - f_t <= options.objective_rtol * (1 + jnp.abs(f_t))))
         status = jnp.where(
             ~accepted,
             failed,

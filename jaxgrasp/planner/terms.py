@@ -196,7 +196,7 @@ def min_clearance(robot, arrays, q, step, grasps, h_rot, h_pos):
     return jnp.min(
         jnp.stack(
             [
-                jnp.min(jnp.where(a, c, jnp.inf))
+                jnp.min(jnp.where(a, c, jnp.inf), initial=jnp.inf)
                 for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
             ]
         )
