@@ -97,7 +97,7 @@ def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocke
 
 def test_vmap_of_starts_equals_single_solves():
     problem = PlanningProblem(ur5_scene())
-    guesses = problem.start_guesses(4)
+    guesses, _ = problem.start_guesses(4)
     batched = problem.solve(x_top0=guesses)
     for i in range(4):
         single = problem.solve(x_top0=guesses[i : i + 1])

@@ -71,12 +71,17 @@ class PlanningProblem:
         return _lower_solution(self.levels, self.static_options, self.arrays, self.weights, x_top)
 
     # -- solving ----------------------------------------------------------------------------------------
-    def start_guesses(self, starts: int) -> jax.Array:
-        """`(starts, num_top)` initial guesses: the default first, then seeded perturbations."""
+    def start_guesses(self, starts: int) -> tuple[jax.Array, jax.Array]:
+        """Initial guesses for `starts` solves: grasps `(starts, num_top)` and trajectory offsets
+        `(starts, n + 1, dof)`. The first start is the default guess; the others are seeded perturbations
+        (grasps moved along the block, turned, handover poses shifted; smooth joint-space bumps on the
+        straight-line trajectory guess)."""
         x0 = np.asarray(self.x_top_init)
         rng = np.random.default_rng(self.options.seed)
         half = np.asarray(self.arrays.block_half)
-        guesses = [x0]
+        T, dof = self.layout.num_steps + 1, self.layout.dof
+        bump = np.sin(np.pi * np.arange(T) / (T - 1))[:, None]  # zero at both ends
+        guesses, offsets = [x0], [np.zeros((T, dof))]
         for _ in range(starts - 1):
             x = x0.copy()
             g = self.layout.num_grasps
@@ -87,7 +92,8 @@ class PlanningProblem:
             h[:, :3] += rng.normal(0, 0.03, size=h[:, :3].shape)
             h[:, 3:] += rng.normal(0, 0.2, size=h[:, 3:].shape)
             guesses.append(x)
-        return jnp.asarray(np.stack(guesses))
+            offsets.append(bump * rng.normal(0, 0.1, size=(1, dof)))
+        return jnp.asarray(np.stack(guesses)), jnp.asarray(np.stack(offsets))
 
     def solve(self, starts: int = 1, x_top0: jax.Array | None = None, warm: PlanResult | None = None) -> PlanResult:
         """Plan with `starts` initial guesses solved at once (vmap); returns the best.
@@ -103,11 +109,17 @@ class PlanningProblem:
                 lambda t, p, m: solve_core(self.levels, self.static_options, self.arrays, self.weights, t, p, m)
             )(x_top0, x_pose0, x_motion0)
         else:
-            guesses = self.start_guesses(starts) if x_top0 is None else jnp.atleast_2d(jnp.asarray(x_top0))
+            if x_top0 is None:
+                guesses, offsets = self.start_guesses(starts)
+            else:
+                guesses = jnp.atleast_2d(jnp.asarray(x_top0))
+                offsets = jnp.zeros((guesses.shape[0], self.layout.num_steps + 1, self.layout.dof))
             x_pose0 = home_pose(self.layout, self.arrays)
             out = jax.vmap(
-                lambda t: solve_core(self.levels, self.static_options, self.arrays, self.weights, t, x_pose0)
-            )(guesses)
+                lambda t, o: solve_core(
+                    self.levels, self.static_options, self.arrays, self.weights, t, x_pose0, None, o
+                )
+            )(guesses, offsets.astype(guesses.dtype))
         out = jax.tree.map(np.asarray, out)
         return self._result(out, time.perf_counter() - t0)
 

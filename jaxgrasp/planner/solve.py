@@ -110,10 +110,12 @@ def solve_core(
     x_top0: jax.Array,
     x_pose0: jax.Array,
     x_motion0: jax.Array | None = None,
+    motion_offset: jax.Array | None = None,
 ) -> SolveOutput:
     """Solve the trilevel problem from a grasp guess `x_top0` and keyframe guess `x_pose0` (pure, vmappable).
 
-    Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines.
+    Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines, plus
+    `motion_offset` `(n + 1, dof)` (multi-start perturbations of the trajectory guess).
     """
     layout = levels.layout
     params = (arrays, weights)
@@ -121,6 +123,8 @@ def solve_core(
     problem = levels.problem(options)
     if x_motion0 is None:
         x_motion0, x_pose0 = lower_warm_start(levels, options, arrays, weights, x_top0, x_pose0)
+        if motion_offset is not None:
+            x_motion0 = x_motion0 + jnp.where(arrays.pinned, 0.0, motion_offset)
     sol = problem.solve(x_top0, (x_motion0, x_pose0), params, tols)
     x_motion, x_pose, x_top = sol.xs
     q = terms.trajectory(arrays, x_motion, x_pose)
