@@ -261,14 +261,6 @@ def _block_poses(levels: PlannerLevels, arrays: ProblemArrays, x_top, q):
 
     def at_step(q_i, step):
         r_tcp, p_tcp, _ = tcp_and_spheres(levels.robot, q_i)
-        data = (
-            arrays.block_mode[step],
-            arrays.block_rot[step],
-            arrays.block_pos[step],
-            arrays.block_arm[step],
-            arrays.block_grasp[step],
-            arrays.block_handover[step],
-        )
-        return terms.block_poses(arrays, data, grasps, h_rot, h_pos, r_tcp, p_tcp)
+        return terms.block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
 
     return jax.vmap(at_step)(q, jnp.arange(q.shape[0]))

@@ -82,9 +82,10 @@ def keyframe_ik(robot: Robot, layout: Layout, arrays: ProblemArrays, x_pose, x_t
     return pose_error(r_tcp[idx, arms], p_tcp[idx, arms], r_t, p_t, w.ik_rotation_scale)
 
 
-def block_poses(arrays: ProblemArrays, step_data, grasps, h_rot, h_pos, r_tcp, p_tcp):
+def block_poses(arrays: ProblemArrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp):
     """World poses of every block `(B, 3, 3)`, `(B, 3)` at one step: static, carried, or at a handover."""
-    mode, r_static, p_static, arm, grasp, handover = step_data
+    mode, r_static, p_static = arrays.block_mode[step], arrays.block_rot[step], arrays.block_pos[step]
+    arm, grasp, handover = arrays.block_arm[step], arrays.block_grasp[step], arrays.block_handover[step]
     r_tb, p_tb = jax.vmap(block_in_tcp)(grasps[grasp])
     r_carried = r_tcp[arm] @ r_tb
     p_carried = p_tcp[arm] + jnp.einsum("bij,bj->bi", r_tcp[arm], p_tb)
@@ -102,15 +103,7 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
     """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs."""
     r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
     radii = robot.sphere_radius.astype(q.dtype)
-    step_data = (
-        arrays.block_mode[step],
-        arrays.block_rot[step],
-        arrays.block_pos[step],
-        arrays.block_arm[step],
-        arrays.block_grasp[step],
-        arrays.block_handover[step],
-    )
-    r_b, p_b = block_poses(arrays, step_data, grasps, h_rot, h_pos, r_tcp, p_tcp)
+    r_b, p_b = block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
     block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
     block_radii = arrays.block_sphere_radius.astype(q.dtype)
     valid = arrays.block_sphere_valid
