@@ -56,6 +56,12 @@ def _plan(args) -> int:
 
     if args.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
+    # Compiling a plan takes minutes on a small CPU; the persistent cache makes later runs of a scene with the
+    # same structure start at once. JAXGRASP_CACHE_DIR="" turns it off.
+    cache = os.environ.get("JAXGRASP_CACHE_DIR", str(Path.home() / ".cache" / "jaxgrasp" / "xla"))
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     from .planner import PlanningProblem, PlanOptions
     from .scene import load_scene
 
