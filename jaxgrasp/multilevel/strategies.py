@@ -20,7 +20,6 @@ from jax.flatten_util import ravel_pytree
 from .banded import BandedBlocks, banded_cholesky, banded_matvec, banded_solve
 
 Objective = Callable[..., jax.Array]  # objective(x, lowers, uppers, params) -> scalar
-SolveBelow = Callable[[Any, Any, Any, Any], Any]  # (x, lowers_warm, uppers, params) -> lowers
 LowerTangent = Callable[[Any], Any]  # dx -> tangent of the lower solutions
 
 

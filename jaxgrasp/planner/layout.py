@@ -127,9 +127,7 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     raw_keyframes, grasp_owner, grasp_init, grasp_half = [], [], [], []
     handover_pos, handover_rot = [], []
     holding = []  # (block, arm, grasp, first step, last step, first handover, last handover)
-    q_home_tcp_r, q_home_tcp_p = tcp_poses(
-        robot, robot.qpos_home[np.array([i for a in robot.arms for i in a.qpos_indices])]
-    )
+    _, q_home_tcp_p = tcp_poses(robot, robot.qpos_home[np.array([i for a in robot.arms for i in a.qpos_indices])])
     for t, task in enumerate(scene.tasks):
         b = block_index[task.block]
         block = scene.blocks[b]

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..multilevel import BandedBlocks, BandedHessian, DenseHessian, Level, MultilevelProblem, NewtonOptions
+from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
@@ -49,8 +50,6 @@ class PlannerLevels:
         collision = jax.vmap(lambda qi, s: terms.step_collision(self.robot, arrays, qi, s, grasps, h_rot, h_pos, w))(
             q, steps
         )
-        from ..objectives import slowness, smoothness
-
         return dict(
             smooth=w.smooth * smoothness(q),
             slow=w.slow * slowness(q, arrays.velocity_weights.astype(q.dtype)),
