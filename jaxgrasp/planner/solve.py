@@ -117,7 +117,6 @@ def solve_core(
     Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines, plus
     `motion_offset` `(n + 1, dof)` (multi-start perturbations of the trajectory guess).
     """
-    layout = levels.layout
     params = (arrays, weights)
     tols = tolerances(weights)
     problem = levels.problem(options)
@@ -127,9 +126,46 @@ def solve_core(
             x_motion0 = x_motion0 + jnp.where(arrays.pinned, 0.0, motion_offset)
     sol = problem.solve(x_top0, (x_motion0, x_pose0), params, tols)
     x_motion, x_pose, x_top = sol.xs
+    d = diagnostics(levels, arrays, weights, x_top, x_pose, x_motion)
+    return SolveOutput(
+        x_top=x_top,
+        x_pose=x_pose,
+        trajectory=d.trajectory,
+        objective=sol.stats.objective,
+        status=sol.stats.status,
+        iterations=sol.stats.iterations,
+        grad_norm=sol.stats.grad_norm,
+        lower_ok=sol.lower_ok,
+        history=sol.stats.history,
+        costs=d.costs,
+        ik_position_error=d.ik_position_error,
+        ik_angle_error=d.ik_angle_error,
+        clearance=d.clearance,
+    )
+
+
+class Diagnostics(NamedTuple):
+    """What a plan is judged by, at any point (x_top, x_pose, x_motion)."""
+
+    trajectory: jax.Array  # (n + 1, dof)
+    costs: dict[str, jax.Array]  # the top level's terms, collision also split by pair group
+    ik_position_error: jax.Array  # (Kf,) m
+    ik_angle_error: jax.Array  # (Kf,) rad
+    clearance: jax.Array  # (n + 1,) smallest active clearance per step, m
+
+
+def diagnostics(
+    levels: PlannerLevels,
+    arrays: ProblemArrays,
+    weights: Weights,
+    x_top: jax.Array,
+    x_pose: jax.Array,
+    x_motion: jax.Array,
+) -> Diagnostics:
+    """Costs, IK residuals at the keyframes and clearance per step of a point (x_top, x_pose, x_motion)."""
+    layout = levels.layout
     q = terms.trajectory(arrays, x_motion, x_pose)
-    costs = levels.grasp_terms(x_top, x_motion, x_pose, params)
-    # Diagnostics.
+    costs = levels.grasp_terms(x_top, x_motion, x_pose, (arrays, weights))
     q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
     r_t, p_t = terms.keyframe_targets(layout, arrays, x_top)
     r_tcp, p_tcp, _ = jax.vmap(lambda qk: tcp_and_spheres(levels.robot, qk))(q_kf)
@@ -148,18 +184,4 @@ def solve_core(
         axis=0,
     )
     costs = {**costs, **{f"collision_{name}": groups[i] for i, name in enumerate(terms.PAIR_GROUPS)}}
-    return SolveOutput(
-        x_top=x_top,
-        x_pose=x_pose,
-        trajectory=q,
-        objective=sol.stats.objective,
-        status=sol.stats.status,
-        iterations=sol.stats.iterations,
-        grad_norm=sol.stats.grad_norm,
-        lower_ok=sol.lower_ok,
-        history=sol.stats.history,
-        costs=costs,
-        ik_position_error=pos_err,
-        ik_angle_error=ang_err,
-        clearance=clearance,
-    )
+    return Diagnostics(q, costs, pos_err, ang_err, clearance)
