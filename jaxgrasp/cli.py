@@ -1,4 +1,4 @@
-"""The `jaxgrasp` command line: info, check, plan."""
+"""The `jaxgrasp` command line: info, check, plan, bench."""
 
 from __future__ import annotations
 
@@ -56,12 +56,7 @@ def _plan(args) -> int:
 
     if args.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
-    # Compiling a plan takes minutes on a small CPU; the persistent cache makes later runs of a scene with the
-    # same structure start at once. JAXGRASP_CACHE_DIR="" turns it off.
-    cache = os.environ.get("JAXGRASP_CACHE_DIR", str(Path.home() / ".cache" / "jaxgrasp" / "xla"))
-    if cache:
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    _compilation_cache(jax)
     from .planner import PlanningProblem, PlanOptions
     from .scene import load_scene
 
@@ -102,6 +97,15 @@ def _plan(args) -> int:
     return 0
 
 
+def _compilation_cache(jax) -> None:
+    # Compiling a plan takes minutes on a small CPU; the persistent cache makes later runs of a scene with the
+    # same structure start at once. JAXGRASP_CACHE_DIR="" turns it off.
+    cache = os.environ.get("JAXGRASP_CACHE_DIR", str(Path.home() / ".cache" / "jaxgrasp" / "xla"))
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
 def _with_steps(scene, steps: int):
     import dataclasses
 
@@ -121,8 +125,62 @@ def _with_steps(scene, steps: int):
     return dataclasses.replace(scene, steps=steps, tasks=tuple(tasks))
 
 
+def _bench(args) -> int:
+    for name, value, least in (
+        ("--starts", min(args.starts), 1),
+        ("--repeats", args.repeats, 1),
+        ("--max-iterations", args.max_iterations, 1),
+        ("--steps", args.steps, 4),
+    ):
+        if value is not None and value < least:
+            raise JaxgraspError(f"{name} {value}: expected integers >= {least}")
+    import jax
+
+    # Before anything touches a JAX backend (loading a robot does): the platform, then the precision.
+    if args.platform is not None:
+        jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
+    try:
+        found = jax.devices()[0].platform
+    except Exception as err:  # a backend that fails to start raises RuntimeError or a bare AssertionError
+        found = f"none, {type(err).__name__}{': ' + str(err).splitlines()[0] if str(err) else ''}"
+    if args.platform is not None and found != args.platform:
+        raise JaxgraspError(
+            f"--platform {args.platform}: JAX has no {args.platform} device (found: {found}); for a GPU install "
+            '"jax[cuda12]" on a machine with an NVIDIA GPU, or use --platform cpu'
+        )
+    jax.config.update("jax_enable_x64", args.dtype == "float64")
+    _compilation_cache(jax)
+    from .bench import BenchSettings, load_suite, run_bench
+    from .bench.suite import DEFAULT_SPECS
+    from .bench.summary import report
+
+    scenes = load_suite(args.scenes or list(DEFAULT_SPECS), args.seed, args.steps)
+    if args.steps is not None:
+        scenes = [_with_steps(s, args.steps) for s in scenes]
+    settings = BenchSettings(
+        starts=tuple(dict.fromkeys(args.starts)),
+        seed=args.seed,
+        steps=args.steps,
+        max_iterations=args.max_iterations,
+        repeats=args.repeats,
+        resume=args.resume,
+    )
+    out = Path(args.out)
+    summary = run_bench(scenes, settings, out, log=print)
+    print(report(summary))
+    print(f"wrote {out / 'results.jsonl'}, {out / 'summary.csv'}, {out / 'summary.json'}")
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line and exit code 2, like every other user error."""
+
+    def error(self, message):
+        self.exit(2, f"jaxgrasp: error: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="jaxgrasp", description="Simultaneous grasp and motion planning.")
+    parser = _Parser(prog="jaxgrasp", description="Simultaneous grasp and motion planning.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print a robot's arms, joints, limits and collision spheres")
     p.add_argument("robot", help="ur5, yumi, or a path to an MJCF/URDF file")
@@ -139,6 +197,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
     p.add_argument("--no-render", action="store_true", help="skip the MuJoCo pictures")
     p.set_defaults(run=_plan)
+    p = sub.add_parser("bench", help="multi-start benchmark: K starts per scene, sharded over the devices")
+    p.add_argument("--starts", type=int, nargs="+", default=[1, 4, 16], help="K: one batch per value (default 1 4 16)")
+    p.add_argument(
+        "--scenes", nargs="+", default=None, help="bundled scene names, random:N (N random UR5 tasks) or .toml paths"
+    )
+    p.add_argument("--steps", type=int, default=None, help="n for every scene (default: each scene's own; 32 random)")
+    p.add_argument("--seed", type=int, default=0, help="random tasks and start perturbations")
+    p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
+    p.add_argument("--platform", choices=("cpu", "gpu"), default=None, help="default: JAX's choice")
+    p.add_argument("--out", default="out/bench", help="output folder (default out/bench)")
+    p.add_argument("--resume", action="store_true", help="skip the batches already complete in OUT/results.jsonl")
+    p.add_argument("--max-iterations", type=int, default=None, help="top-level Newton iterations at most")
+    p.add_argument("--repeats", type=int, default=1, help="timed solves per batch after compilation (median)")
+    p.set_defaults(run=_bench)
     args = parser.parse_args(argv)
     try:
         return args.run(args)

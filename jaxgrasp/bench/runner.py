@@ -1,0 +1,120 @@
+"""Run a benchmark suite: every scene with every K, each batch written to disk before the next starts."""
+
+from __future__ import annotations
+
+import dataclasses
+import statistics
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+from tqdm import tqdm
+
+from ..errors import JaxgraspError
+from ..planner import PlanningProblem, PlanOptions
+from ..planner.batch import solve_starts
+from ..planner.precision import reachable_tolerances
+from ..scene import Scene
+from . import records
+from .suite import pad_obstacles
+from .summary import write_summary
+
+RESULTS = "results.jsonl"
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchSettings:
+    """One benchmark run's settings; `steps` None keeps each scene's own n."""
+
+    starts: tuple[int, ...]
+    seed: int = 0
+    steps: int | None = None
+    max_iterations: int | None = None
+    repeats: int = 1  # timed solves per batch after compilation (the median is reported)
+    resume: bool = False
+
+
+def run_bench(
+    scenes: list[Scene], settings: BenchSettings, out: Path, log: Callable[[str], None] = lambda _: None
+) -> dict:
+    """Solve every (scene, K) batch not already complete in `out/results.jsonl`; write and return the summary.
+
+    Scenes are padded to one obstacle-sphere count, so scenes of the same layout share one compiled solve.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / RESULTS
+    if path.exists() and path.stat().st_size and not settings.resume:
+        raise JaxgraspError(f"{path} exists: pass --resume to continue it, or choose another --out")
+    kept, dropped = records.complete_lines(path) if settings.resume else ([], False)
+    if dropped:  # an interrupted batch: its lines are solved again, not duplicated
+        records.rewrite(path, kept)
+    devices = jax.devices()
+    context = dict(
+        dtype=str(jnp.result_type(float)),  # float64 with jax_enable_x64, else float32
+        platform=devices[0].platform,
+        device_kind=devices[0].device_kind,
+        device_count=len(devices),
+        seed=settings.seed,
+        max_iterations=settings.max_iterations,
+    )
+    done = {records.batch_key(line) for line in kept}
+    pad_to = max(len(s.obstacle_spheres()) for s in scenes)
+    batches = [(scene, k) for scene in scenes for k in settings.starts]
+    with tqdm(total=len(batches), desc="bench", unit="batch", disable=None) as bar:
+        for scene in scenes:
+            problem = None
+            for k in settings.starts:
+                key = records.batch_key(dict(context, scene=scene.name, K=k, steps=scene.steps))
+                if key not in done:
+                    problem = problem or _problem(pad_obstacles(scene, pad_to), settings)
+                    lines = _batch_lines(problem, scene, k, settings, context)
+                    records.append_batch(path, lines)
+                    kept += lines
+                    n_ok = sum(line["success"] for line in lines)
+                    log(
+                        f"{scene.name} K={k}: {n_ok}/{k} succeeded, {lines[0]['wall_s']:.3f} s "
+                        f"({lines[0]['time_per_start_s']:.4f} s per start), compile {lines[0]['compile_s']:.1f} s"
+                    )
+                bar.update()
+    wanted = {records.batch_key(dict(context, scene=s.name, K=k, steps=s.steps)) for s, k in batches}
+    lines = [line for line in kept if records.batch_key(line) in wanted]
+    settings_out = dict(context, starts=list(settings.starts), steps=settings.steps, repeats=settings.repeats)
+    return write_summary(out, lines, settings_out)
+
+
+def _problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
+    options = PlanOptions.from_dict(scene.solver)
+    if settings.max_iterations is not None:
+        options = dataclasses.replace(options, max_iterations=settings.max_iterations)
+    weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
+    return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
+
+
+def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: BenchSettings, context: dict):
+    out = solve_starts(problem, k)
+    timings = [out.solve_s] + [solve_starts(problem, k).solve_s for _ in range(settings.repeats - 1)]
+    wall = statistics.median(timings)
+    return [
+        dict(
+            scene=scene.name,
+            start=i,
+            K=k,
+            objective=records.number(out.objective[i]),
+            status=out.status[i],
+            success=bool(out.success[i]),
+            ik_max_mm=float(out.ik_position_error_mm[i].max(initial=0)),
+            ik_max_deg=float(out.ik_angle_error_deg[i].max(initial=0)),
+            min_clearance_m=records.number(out.min_clearance[i]),
+            iterations=int(out.iterations[i]),
+            grad_norm=records.number(out.grad_norm[i]),
+            x_top=[float(v) for v in out.x_top[i]],
+            wall_s=wall,
+            time_per_start_s=wall / k,
+            compile_s=out.compile_s,
+            solve_s_repeats=timings,
+            steps=scene.steps,
+            **context,
+        )
+        for i in range(k)
+    ]

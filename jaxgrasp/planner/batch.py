@@ -1,0 +1,115 @@
+"""Multi-start solves sharded over devices: every start's outcome, not just the best one.
+
+The K initial guesses of `PlanningProblem.start_guesses` are split over a 1-D mesh of devices (axis
+"starts"); each device runs the vmapped `solve_core` on its own shard through `jax.shard_map`. With the
+automatic partitioner instead, the vmapped while-loops of the solve would take one cross-device reduction
+per iteration (is any start still running?) and every device would run until the slowest start of the
+whole batch; in `shard_map` each device's loops stop with its own slowest start.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from .plan import PlanningProblem, _status
+from .result import feasible
+from .solve import home_pose, solve_core
+
+AXIS = "starts"
+
+
+@dataclasses.dataclass(frozen=True)
+class StartsOutput:
+    """Outcomes of K starts (numpy arrays with a leading axis K) and the batch timings."""
+
+    objective: np.ndarray  # (K,) final top-level objective
+    status: tuple[str, ...]  # per start: a solver status name, or "infeasible" (see PlanResult.status)
+    iterations: np.ndarray  # (K,) top-level Newton iterations
+    grad_norm: np.ndarray  # (K,) final top-level gradient norm
+    ik_position_error_mm: np.ndarray  # (K, keyframes)
+    ik_angle_error_deg: np.ndarray  # (K, keyframes)
+    min_clearance: np.ndarray  # (K,) m, smallest active sphere clearance over the trajectory
+    x_top: np.ndarray  # (K, num_top) final grasps (and handover poses)
+    compile_s: float  # compiling the batched solve (0 when this batch shape was compiled before)
+    solve_s: float  # running it, to the last start's end (block_until_ready)
+    num_devices: int
+
+    @property
+    def success(self) -> np.ndarray:
+        """(K,) bool: converged, IK within 1 mm / 1 degree and no penetration."""
+        return np.array([s == "converged" for s in self.status])
+
+
+def solve_starts(problem: PlanningProblem, starts: int, devices: list | None = None) -> StartsOutput:
+    """Solve `starts` initial guesses of `problem` at once, sharded over `devices` (default: all local ones).
+
+    K is padded up to a multiple of the device count with copies of the first guess (real solves, whose
+    outputs are dropped), so every device gets the same static shard shape.
+    """
+    if starts < 1:
+        raise ValueError(f"starts = {starts}: expected at least 1")
+    devices = list(jax.local_devices() if devices is None else devices)
+    mesh = Mesh(np.array(devices), (AXIS,))
+    guesses, offsets = problem.start_guesses(starts)
+    padded = -(-starts // len(devices)) * len(devices)
+    guesses = jnp.concatenate([guesses, jnp.repeat(guesses[:1], padded - starts, axis=0)])
+    offsets = jnp.concatenate([offsets, jnp.repeat(offsets[:1], padded - starts, axis=0)]).astype(guesses.dtype)
+    along, replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
+    args = (
+        jax.device_put(problem.arrays, replicated),
+        jax.device_put(problem.weights, replicated),
+        jax.device_put(guesses, along),
+        jax.device_put(offsets, along),
+    )
+    compiled, compile_s = _compiled(problem, mesh, args)
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(compiled(*args))
+    solve_s = time.perf_counter() - t0
+    out = jax.tree.map(lambda a: np.asarray(a)[:starts], out)
+    ik_mm, ik_deg = 1e3 * out.ik_position_error, np.degrees(out.ik_angle_error)
+    min_clearance = out.clearance.min(axis=1)
+    status = tuple(_status(int(out.status[i]), feasible(ik_mm[i], ik_deg[i], min_clearance[i])) for i in range(starts))
+    return StartsOutput(
+        objective=out.objective,
+        status=status,
+        iterations=out.iterations,
+        grad_norm=out.grad_norm,
+        ik_position_error_mm=ik_mm,
+        ik_angle_error_deg=ik_deg,
+        min_clearance=min_clearance,
+        x_top=out.x_top,
+        compile_s=compile_s,
+        solve_s=solve_s,
+        num_devices=len(devices),
+    )
+
+
+_COMPILED: dict = {}
+
+
+def _compiled(problem: PlanningProblem, mesh: Mesh, args):
+    """The batched solve compiled ahead of time for these argument shapes, and the seconds it took."""
+    leaves, treedef = jax.tree.flatten(args)
+    key = (problem.levels, problem.static_options, mesh, treedef, tuple((a.shape, a.dtype) for a in leaves))
+    if key in _COMPILED:
+        return _COMPILED[key], 0.0
+    levels, options = problem.levels, problem.static_options
+
+    def shard(arrays, weights, x_top0, offsets):  # one device's starts
+        x_pose0 = home_pose(levels.layout, arrays)
+        return jax.vmap(lambda x, o: solve_core(levels, options, arrays, weights, x, x_pose0, None, o))(x_top0, offsets)
+
+    # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
+    # shard_map types as replicated while the loop bodies make them per-device; the shards never
+    # communicate, so that check has nothing to protect here.
+    batched = jax.shard_map(shard, mesh=mesh, in_specs=(P(), P(), P(AXIS), P(AXIS)), out_specs=P(AXIS), check_vma=False)
+    t0 = time.perf_counter()
+    _COMPILED[key] = jax.jit(batched).lower(*args).compile()
+    return _COMPILED[key], time.perf_counter() - t0

@@ -1,0 +1,217 @@
+"""`jaxgrasp bench`: the results files, resuming, a killed run, argument errors, the random suite, float32
+tolerances, and the same results sharded over 4 CPU devices as on one.
+
+Every solve here is one layout (random UR5 tasks at n = 8, obstacles padded) with K = 4 and two top-level
+iterations, so the in-process solve compiles once. The 4-device run is a subprocess (the device count is
+fixed when JAX starts); it is started before the in-process run so that the two compilations overlap.
+"""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from jaxgrasp.bench import load_suite, random_task, runner
+from jaxgrasp.bench.suite import MAX_OBSTACLES, REACH, SCENES, pad_obstacles
+from jaxgrasp.cli import main
+from jaxgrasp.planner import PlanningProblem, Weights
+from jaxgrasp.planner.precision import reachable_tolerances
+
+K = 4
+CLI = [sys.executable, "-m", "jaxgrasp.cli"]
+# The bundled pick-and-place with the top level stopped at its initial point (a traced tolerance): a scene of
+# the random tasks' layout whose starts succeed after the lower levels' solve.
+EASY = (SCENES / "ur5_pick_place.toml").read_text().replace('name = "ur5_pick_place"', 'name = "easy"')
+EASY += "\n[solver]\ntol_grasp = 1e9\n"
+
+
+def _exit_code(argv) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exit_:  # argparse errors
+        return exit_.code
+
+
+def _lines(out):
+    return [json.loads(text) for text in (out / "results.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def args(tmp_path_factory):
+    easy = tmp_path_factory.mktemp("scenes") / "easy.toml"
+    easy.write_text(EASY)
+    return ["bench", "--scenes", "random:1", str(easy), "--steps", "8", "--starts", str(K), "--max-iterations", "2"]
+
+
+@pytest.fixture(scope="module")
+def sharded(args, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sharded")
+    flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"  # keeps conftest's
+    with (out / "log.txt").open("w") as log:
+        proc = subprocess.Popen(
+            [*CLI, *args, "--platform", "cpu", "--out", str(out)],
+            env=dict(os.environ, XLA_FLAGS=flags, JAXGRASP_CACHE_DIR=""),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+    yield proc, out
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
+@pytest.fixture(scope="module")
+def unsharded(args, sharded, tmp_path_factory):
+    out = tmp_path_factory.mktemp("unsharded")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("JAXGRASP_CACHE_DIR", "")
+        assert main([*args, "--out", str(out)]) == 0
+    return out
+
+
+def test_results_lines_and_summaries_parse(unsharded):
+    lines = _lines(unsharded)
+    scenes = ("random_000", "easy")
+    assert [(line["scene"], line["start"]) for line in lines] == [(n, s) for n in scenes for s in range(K)]
+    for line in lines:
+        assert line["K"] == K and line["steps"] == 8 and line["dtype"] == "float64"
+        assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
+        assert line["success"] == (line["status"] == "converged")
+        assert line["status"] in {"converged", "max_iterations", "lower_level_not_converged", "infeasible"}
+        assert np.isfinite(line["objective"]) and 0 <= line["iterations"] <= 2
+        assert line["time_per_start_s"] == pytest.approx(line["wall_s"] / K)
+        assert line["compile_s"] >= 0 and line["ik_max_mm"] >= 0
+    # The second scene reuses the first one's compiled solve (same layout, obstacles padded).
+    assert lines[0]["compile_s"] > 0 and lines[-1]["compile_s"] == 0
+    with (unsharded / "summary.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["scene"], r["K"]) for r in rows] == [("random_000", "4"), ("easy", "4")]
+    assert any(line["success"] for line in lines[K:])  # the easy scene
+    for r, scene in zip(rows, ("random_000", "easy"), strict=True):
+        group = [line for line in lines if line["scene"] == scene]
+        assert float(r["success_rate"]) == sum(line["success"] for line in group) / K
+        assert float(r["median_objective"]) == pytest.approx(np.median([line["objective"] for line in group]))
+        best = min((line["objective"] for line in group if line["success"]), default=None)
+        assert r["best_objective"] == ("" if best is None else str(best)) == r[f"best_of_{K}"]
+        assert r["best_of_16"] == ""  # more than K starts: not measured
+    summary = json.loads((unsharded / "summary.json").read_text())
+    assert summary["settings"]["dtype"] == "float64"
+    assert set(summary["totals"]["by_K"]) == {str(K)} and set(summary["totals"]["best_of_k"]) == {"1", "4"}
+
+
+def test_resume_skips_complete_batches(args, unsharded, monkeypatch):
+    calls = []
+    monkeypatch.setattr(runner, "solve_starts", lambda *a: calls.append(a))
+    monkeypatch.setenv("JAXGRASP_CACHE_DIR", "")
+    assert main([*args, "--out", str(unsharded), "--resume"]) == 0
+    assert calls == [] and len(_lines(unsharded)) == 2 * K
+
+
+def test_existing_results_without_resume_is_an_error(args, unsharded, capsys):
+    capsys.readouterr()
+    assert main([*args, "--out", str(unsharded)]) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith("jaxgrasp: error: ") and "--resume" in err and len(err.splitlines()) == 1
+
+
+def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unsharded, tmp_path, monkeypatch):
+    monkeypatch.setenv("JAXGRASP_CACHE_DIR", "")
+    path, real, on_disk = tmp_path / "results.jsonl", runner.solve_starts, []
+
+    def dies_in_second_batch(problem, k):
+        on_disk.append(len(path.read_text().splitlines()) if path.exists() else 0)
+        if len(on_disk) == 2:
+            raise KeyboardInterrupt
+        return real(problem, k)
+
+    monkeypatch.setattr(runner, "solve_starts", dies_in_second_batch)
+    assert main([*args, "--out", str(tmp_path)]) == 130
+    assert on_disk == [0, K] and len(_lines(tmp_path)) == K  # the first batch was on disk before the second
+    # A kill while writing the second batch: part of its lines and a cut line. Resuming solves it again.
+    reference = _lines(unsharded)
+    with path.open("a") as f:
+        f.write("".join(json.dumps(line) + "\n" for line in reference[K : K + 2]) + '{"scene": "rand')
+    solved = []
+    monkeypatch.setattr(runner, "solve_starts", lambda problem, k: solved.append(k) or real(problem, k))
+    assert main([*args, "--out", str(tmp_path), "--resume"]) == 0
+    assert solved == [K]
+    lines = _lines(tmp_path)
+    assert [(line["scene"], line["start"]) for line in lines] == [(r["scene"], r["start"]) for r in reference]
+    assert [line["objective"] for line in lines] == [r["objective"] for r in reference]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--starts", "0"], "--starts 0: expected integers >= 1"),
+        (["--starts", "x"], "argument --starts: invalid int value: 'x'"),
+        (["--steps", "3"], "--steps 3: expected integers >= 4"),
+        (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
+        (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),
+        (["--scenes", "nosuch"], "--scenes 'nosuch': expected a bundled scene (ur5_blocked_center, ur5_pick_place"),
+        (["--scenes", "random:0"], "--scenes 'random:0': expected random:N with an integer N >= 1"),
+        (["--scenes", "missing.toml"], "--scenes 'missing.toml': no such scene file"),
+        (["--scenes", "random:1", "random:1"], "two scenes are named 'random_000'"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, message, capsys, tmp_path):
+    capsys.readouterr()
+    assert _exit_code(["bench", *args, "--out", str(tmp_path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1 and err.startswith("jaxgrasp: error: "), err
+    assert message in err
+    assert not (tmp_path / "results.jsonl").exists()
+
+
+@pytest.mark.skipif(any(d.platform == "gpu" for d in jax.devices()), reason="a GPU is present")
+def test_missing_gpu_exits_2_with_one_line(tmp_path):
+    proc = subprocess.run(
+        [*CLI, "bench", "--platform", "gpu", "--scenes", "random:1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.splitlines()) == 1, proc.stderr
+    assert proc.stderr.startswith("jaxgrasp: error: --platform gpu: JAX has no gpu device")
+
+
+def test_sharded_over_4_devices_matches_one_device(sharded, unsharded):
+    proc, out = sharded
+    assert proc.wait(timeout=900) == 0, (out / "log.txt").read_text()[-3000:]
+    lines, reference = _lines(out), _lines(unsharded)
+    assert {line["device_count"] for line in lines} == {4}
+    assert [(line["scene"], line["start"]) for line in lines] == [(r["scene"], r["start"]) for r in reference]
+    # Each start is the same computation on either device layout.
+    np.testing.assert_allclose([line["objective"] for line in lines], [r["objective"] for r in reference], rtol=1e-9)
+    assert [line["status"] for line in lines] == [r["status"] for r in reference]
+
+
+def test_random_tasks_share_one_layout_and_are_reproducible():
+    scenes = load_suite(["ur5_pick_place", "random:6"], seed=0, steps=None)
+    assert random_task(0, 4, 32).blocks[0].position.tolist() == scenes[5].blocks[0].position.tolist()
+    assert random_task(1, 4, 32).blocks[0].position.tolist() != scenes[5].blocks[0].position.tolist()
+    padded = [pad_obstacles(s, MAX_OBSTACLES) for s in scenes]
+    assert {len(s.obstacle_spheres()) for s in padded} == {MAX_OBSTACLES}
+    problems = [PlanningProblem(s) for s in padded]
+    assert len({p.layout for p in problems}) == 1
+    assert len({tuple(a.shape for a in jax.tree.leaves(p.arrays)) for p in problems}) == 1
+    for scene in scenes[1:]:
+        for xy in (scene.blocks[0].position[:2], scene.tasks[0].place_position[:2]):
+            assert REACH[0] <= np.linalg.norm(xy) <= REACH[1] and xy[0] >= 0  # in reach, in front of the base
+    pads = padded[1].obstacle_spheres()[len(scenes[1].obstacle_spheres()) :]
+    assert np.all(pads[:, 2] < -9)  # far under the table: no cost, never the closest pair
+
+
+def test_float32_tolerances_sit_above_the_rounding_floor():
+    w = Weights()
+    assert reachable_tolerances(w, 8, np.float64) == w  # the defaults are reachable in float64
+    w32 = reachable_tolerances(w, 8, np.float32)
+    # Gradient-norm floors measured in float32 at n = 8 (the float64 optimum rounded): motion 3.6e-3, pose 2.9e-2.
+    assert 3.6e-3 < w32.tol_motion < 0.1 and 2.9e-2 < w32.tol_pose < 1.0
+    assert w32.tol_grasp == w.tol_grasp
