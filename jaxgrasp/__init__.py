@@ -5,6 +5,9 @@ Implements "A multi-level optimization framework for simultaneous grasping and m
 implicit sensitivities between the levels and Newton's method at every level.
 """
 
+from .baselines import fixed_grasp as fixed_grasp
+from .baselines import penalty_method as penalty_method
+from .baselines import sequential as sequential
 from .errors import JaxgraspError as JaxgraspError
 from .errors import RobotError as RobotError
 from .errors import SceneError as SceneError
