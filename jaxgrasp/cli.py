@@ -107,22 +107,12 @@ def _compilation_cache(jax) -> None:
 
 
 def _with_steps(scene, steps: int):
-    import dataclasses
-
     from .errors import SceneError
+    from .scene import with_steps
 
     if steps < 4:
         raise SceneError(f"--steps {steps}: expected an integer >= 4")
-    scale = steps / scene.steps
-    tasks = []
-    for task in scene.tasks:
-        hand = tuple(dataclasses.replace(h, step=round(h.step * scale)) for h in task.handovers)
-        tasks.append(
-            dataclasses.replace(
-                task, pick_step=round(task.pick_step * scale), place_step=round(task.place_step * scale), handovers=hand
-            )
-        )
-    return dataclasses.replace(scene, steps=steps, tasks=tuple(tasks))
+    return with_steps(scene, steps)
 
 
 def _bench(args) -> int:

@@ -1,6 +1,7 @@
 """Scenes: blocks, obstacles, a table and timed pick / handover / place tasks, read from TOML."""
 
 from jaxgrasp.scene.checks import check_references as check_references
+from jaxgrasp.scene.horizon import with_steps as with_steps
 from jaxgrasp.scene.loader import BUILTIN_ROBOTS as BUILTIN_ROBOTS
 from jaxgrasp.scene.loader import check_arms as check_arms
 from jaxgrasp.scene.loader import load_scene as load_scene
