@@ -15,6 +15,7 @@ import numpy as np
 from jaxgrasp.multilevel import (
     BandedBlocks,
     BandedHessian,
+    BlockDiagonalHessian,
     DenseHessian,
     Level,
     MultilevelProblem,
@@ -305,6 +306,30 @@ def test_banded_bottom_level_matches_dense():
     for z in TOP_POINTS:
         (df_d, _), _ = dense["jac"](jnp.asarray(z))
         assert rel_err(banded["grad"](jnp.asarray(z)), df_d) < 1e-8
+
+
+def separable_objective(x, lowers, uppers, params):
+    """Three independent 2-vectors, each coupled only to the upper variable u: nonconvex, block diagonal."""
+    (u,) = uppers
+    blocks = x.reshape(3, 2)
+    shift = jnp.stack([u, 2 * u, -u])
+    return jnp.sum((blocks - shift) ** 4 + jnp.sin(blocks) * shift + 0.5 * blocks**2) + 0.3 * jnp.sum(
+        blocks[:, 0] * blocks[:, 1] ** 3
+    )
+
+
+def test_block_diagonal_hessian_matches_dense():
+    x = jnp.asarray(np.random.default_rng(7).normal(size=6))
+    uppers, du = (jnp.asarray([0.3, -0.2]),), (jnp.asarray([1.0, 0.5]),)
+    dense, block = DenseHessian(), BlockDiagonalHessian(2)
+    g_d, dir_d = jax.jit(lambda x: dense.newton_system(separable_objective, None, x, (), uppers, None))(x)
+    g_b, dir_b = jax.jit(lambda x: block.newton_system(separable_objective, None, x, (), uppers, None))(x)
+    np.testing.assert_allclose(g_b, g_d, rtol=1e-12)
+    # The eigenvalue floor is relative to the largest eigenvalue in both; with this Hessian it is not active.
+    np.testing.assert_allclose(dir_b, dir_d, rtol=1e-10)
+    t_d = dense.implicit_tangent(separable_objective, None, x, (), uppers, None, du, None)
+    t_b = block.implicit_tangent(separable_objective, None, x, (), uppers, None, du, None)
+    np.testing.assert_allclose(t_b, t_d, rtol=1e-10)
 
 
 # -- 5./6. a nonconvex bilevel problem: the PD Newton system, vmap, recompiles -----------------

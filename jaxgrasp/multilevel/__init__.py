@@ -13,4 +13,5 @@ from .newton import NewtonOptions as NewtonOptions
 from .newton import NewtonStats as NewtonStats
 from .newton import Status as Status
 from .strategies import BandedHessian as BandedHessian
+from .strategies import BlockDiagonalHessian as BlockDiagonalHessian
 from .strategies import DenseHessian as DenseHessian

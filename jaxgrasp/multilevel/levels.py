@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .newton import LowerReport, NewtonOptions, NewtonStats, Status, newton_minimize
-from .strategies import BandedHessian, DenseHessian, Objective
+from .strategies import BandedHessian, BlockDiagonalHessian, DenseHessian, Objective
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,7 +34,7 @@ class Level:
     """
 
     objective: Objective
-    hessian: DenseHessian | BandedHessian = DenseHessian()
+    hessian: DenseHessian | BlockDiagonalHessian | BandedHessian = DenseHessian()
     options: NewtonOptions = NewtonOptions()
     uses_lower: bool = True
     name: str = ""

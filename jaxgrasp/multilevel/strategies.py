@@ -1,9 +1,11 @@
 """How a level builds its Newton system and its implicit (sensitivity) linear solve.
 
-`DenseHessian` suits small levels (grasp parameters, keyframe configurations): it uses the paper's
+`DenseHessian` suits small levels (grasp parameters): it uses the paper's
 positive-definite approximation of the total Hessian, H ~ J^T (d^2 O / dz^2) J with z = (lower solutions,
 own variables) and J = dz/dx their exact sensitivities (no tensor terms), with eigenvalues clipped to stay
-positive definite. `BandedHessian` suits a trajectory level without levels below it: the caller supplies
+positive definite. `BlockDiagonalHessian` suits a level whose objective separates into independent blocks
+(keyframe configurations given the grasps): its Hessian is recovered from `block_size` Hessian-vector products,
+whatever the number of blocks. `BandedHessian` suits a trajectory level without levels below it: the caller supplies
 its Hessian as time-step blocks (exact ones for sensitivities, positive semi-definite ones for Newton).
 """
 
@@ -83,6 +85,48 @@ class DenseHessian:
         hess = jax.jacfwd(total_gradient)(x, uppers, params)
         rhs = _directional(lambda up, pa: total_gradient(x, up, pa), uppers, params, d_uppers, d_params)
         return -jnp.linalg.solve(hess, rhs)
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockDiagonalHessian:
+    """Newton system for x `(K * d,)` whose objective's Hessian is block diagonal with K blocks of size d.
+
+    Probing with the d vectors that hold a unit entry at position j of every block gives all K blocks at once
+    (the blocks do not interact), so a Newton system costs d Hessian-vector products instead of K * d. The
+    objective must really separate (no term coupling two blocks); the eigenvalue floor is as in DenseHessian,
+    relative to the largest eigenvalue over all blocks. For levels with no levels below them.
+    """
+
+    block_size: int
+    eig_rel: float = 1e-8
+    eig_abs: float = 1e-9
+
+    def _blocks(self, gradient, x) -> jax.Array:
+        d = self.block_size
+        k = x.shape[0] // d
+        probes = jnp.tile(jnp.eye(d, dtype=x.dtype), (1, k))  # (d, K d): row j probes entry j of every block
+        columns = jax.vmap(lambda v: jax.jvp(gradient, (x,), (v,))[1])(probes)  # (d, K d)
+        return jnp.transpose(columns.reshape(d, k, d), (1, 2, 0))  # (K, d, d): [k, i, j] = H[k d + i, k d + j]
+
+    def newton_system(self, objective, lower_tangent, x, lowers, uppers, params):
+        assert lower_tangent is None, "BlockDiagonalHessian is for a level with no levels below it"
+        gradient = lambda v: jax.grad(objective)(v, lowers, uppers, params)  # noqa: E731
+        g = gradient(x)
+        h = self._blocks(gradient, x)
+        h = 0.5 * (h + jnp.swapaxes(h, 1, 2))
+        lam, vec = jnp.linalg.eigh(h)
+        lam = jnp.maximum(jnp.abs(lam), self.eig_rel * jnp.max(jnp.abs(lam)) + self.eig_abs)
+        gb = g.reshape(h.shape[0], self.block_size)
+        direction = -jnp.einsum("kij,kj->ki", vec, jnp.einsum("kji,kj->ki", vec, gb) / lam)
+        return g, direction.reshape(-1)
+
+    def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
+        assert solve_below is None, "BlockDiagonalHessian is for a level with no levels below it"
+        gradient = lambda v: jax.grad(objective)(v, lowers, uppers, params)  # noqa: E731
+        h = self._blocks(gradient, x)
+        grad_up = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
+        rhs = _directional(grad_up, uppers, params, d_uppers, d_params).reshape(h.shape[0], self.block_size)
+        return -jnp.linalg.solve(h, rhs[..., None])[..., 0].reshape(-1)
 
 
 @dataclasses.dataclass(frozen=True)

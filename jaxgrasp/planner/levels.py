@@ -14,7 +14,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..multilevel import BandedBlocks, BandedHessian, DenseHessian, Level, MultilevelProblem, NewtonOptions
+from ..multilevel import (
+    BandedBlocks,
+    BandedHessian,
+    BlockDiagonalHessian,
+    DenseHessian,
+    Level,
+    MultilevelProblem,
+    NewtonOptions,
+)
 from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
@@ -123,6 +131,12 @@ class PlannerLevels:
             + rest
         )
 
+    @property
+    def pose_hessian(self) -> BlockDiagonalHessian | DenseHessian:
+        # Keyframes are independent given the grasps: one block per keyframe when the arms are alike.
+        sizes = {len(self.layout.arm_joints[k.arm]) for k in self.layout.keyframes}
+        return BlockDiagonalHessian(sizes.pop()) if len(sizes) == 1 else DenseHessian()
+
     # ---- top: grasps -----------------------------------------------------------------------------------
     def grasp_terms(self, x_top, x_motion, x_pose, params) -> dict[str, jax.Array]:
         arrays, w = params
@@ -154,7 +168,7 @@ class PlannerLevels:
                 ),
                 Level(
                     self.pose_objective,
-                    DenseHessian(),
+                    self.pose_hessian,
                     NewtonOptions(max_steps=options.max_pose_iterations),
                     uses_lower=False,
                     name="pose",

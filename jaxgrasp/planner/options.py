@@ -29,7 +29,7 @@ class Weights:
     grasp: float = 1e5  # in-block penalty O_grasp (per m^2)
     grasp_margin: float = 0.012  # m: keeps the finger pads inside the block side along x
     grasp_margin_y: float = 0.002  # m: the same along y (the grasp depth)
-    rest: float = 1e-3  # pulls keyframe configurations to home, resolving IK redundancy
+    rest: float = 1.0  # pulls keyframe configurations to home: resolves IK redundancy (smaller crawls along it)
     keyframe_collision: float = 1.0  # factor on the collision weight at keyframes (mid level)
     handover_regularization: float = 1e-4  # keeps handover poses near their initial guess
     tol_motion: float = 1e-7  # gradient-norm tolerances, bottom to top

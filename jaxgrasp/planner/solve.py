@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..multilevel import DenseHessian, History, NewtonOptions, newton
+from ..multilevel import History, NewtonOptions, newton
 from ..objectives import rotation_angle
 from ..robots.kinematics import tcp_and_spheres
 from . import terms
@@ -92,7 +92,7 @@ def lower_warm_start(
     no_lower = newton.LowerReport(jnp.bool_(True), jnp.int32(0))
     x_pose, _, _ = newton.newton_minimize(
         lambda x, aux: (pose_level.objective(x, (), (x_top,), params), aux, no_lower),
-        lambda x, aux: DenseHessian().newton_system(pose_level.objective, None, x, (), (x_top,), params),
+        lambda x, aux: pose_level.hessian.newton_system(pose_level.objective, None, x, (), (x_top,), params),
         x_pose0,
         (),
         weights.tol_pose,
