@@ -1,0 +1,141 @@
+"""Dual-arm terms on the YuMi: carried blocks ride on the TCP, and the arm-arm and carried-block collision
+terms have the gradients finite differences give. These evaluate single time steps (no solve), so they
+compile in seconds."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxgrasp import PlanningProblem
+from jaxgrasp.planner import terms
+from jaxgrasp.planner.layout import CARRIED, HANDOVER
+from jaxgrasp.robots.kinematics import tcp_and_spheres
+from jaxgrasp.scene import scene_from_dict
+from jaxgrasp.scene.grasp import grasp_pose
+
+UP = [1.5707963268, 0.0, 0.0]
+STEPS = 12
+
+
+@pytest.fixture(scope="module")
+def handover():
+    """The right arm picks b1 at 0, hands it to the left arm at 6, which places it at 12; b2 stays put."""
+    block = dict(size=[0.118, 0.023, 0.016], rpy=UP)
+    scene = scene_from_dict(
+        dict(
+            name="handover",
+            robot="yumi",
+            steps=STEPS,
+            table=dict(height=0.0),
+            blocks=[
+                dict(name="b1", position=[0.4, -0.3, 0.0115], **block),
+                dict(name="b2", position=[0.45, 0.0, 0.0115], **block),
+            ],
+            obstacles=[dict(type="sphere", center=[0.35, 0.25, 0.2], radius=0.05)],
+            tasks=[
+                dict(
+                    arm="right",
+                    block="b1",
+                    pick_step=0,
+                    handovers=[dict(step=6, arm="left")],
+                    place_step=STEPS,
+                    place_position=[0.4, 0.3, 0.0115],
+                    place_rpy=UP,
+                )
+            ],
+        )
+    )
+    return PlanningProblem(scene)
+
+
+def random_q(problem, rng, spread=0.6):
+    return problem.arrays.q_home + jnp.asarray(rng.uniform(-spread, spread, problem.layout.dof))
+
+
+def test_carried_block_follows_the_tcp_exactly(handover):
+    problem = handover
+    arrays, layout, robot = problem.arrays, problem.layout, problem.robot
+    x_top = problem.x_top_init + jnp.asarray(np.random.default_rng(0).uniform(-0.02, 0.02, layout.num_top))
+    grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
+    mode = np.asarray(arrays.block_mode)
+    assert mode[3, 0] == CARRIED and mode[9, 0] == CARRIED and mode[6, 0] == HANDOVER
+    assert (mode[:, 1] == 0).all()  # b2 is never moved
+    rng = np.random.default_rng(1)
+
+    @jax.jit
+    def poses(q, step):
+        r_tcp, p_tcp, _ = tcp_and_spheres(robot, q)
+        return r_tcp, p_tcp, *terms.block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
+
+    for step, arm, g in ((3, 0, 0), (9, 1, 1)):  # right arm carries with grasp 0, left arm with grasp 1
+        for _ in range(3):
+            r_tcp, p_tcp, r_b, p_b = poses(random_q(problem, rng), step)
+            # The TCP is where the grasp puts it on the block, whatever the configuration.
+            r_expect, p_expect = grasp_pose(r_b[0], p_b[0], grasps[g])
+            np.testing.assert_allclose(r_tcp[arm], r_expect, atol=1e-12)
+            np.testing.assert_allclose(p_tcp[arm], p_expect, atol=1e-12)
+            np.testing.assert_allclose(p_b[1], arrays.block_pos[step, 1], atol=0)
+    # At the handover step the block is at the handover pose variable, not on either TCP.
+    _, _, r_b, p_b = poses(random_q(problem, rng), 6)
+    np.testing.assert_allclose(r_b[0], h_rot[0], atol=1e-12)
+    np.testing.assert_allclose(p_b[0], h_pos[0], atol=1e-12)
+
+
+def _clearance_group(problem, group, q, step, x_top):
+    grasps, h_rot, h_pos = terms.split_top(problem.layout, problem.arrays, x_top)
+    return terms.step_clearances(problem.robot, problem.arrays, q, step, grasps, h_rot, h_pos)[group]
+
+
+def _penalty(problem, group, margin):
+    def f(q, x_top, step):
+        clearance, active = _clearance_group(problem, group, q, step, x_top)
+        return jnp.sum(jnp.where(active, jnp.maximum(margin - clearance, 0.0) ** 2, 0.0))
+
+    return jax.jit(f, static_argnums=2)
+
+
+def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
+    """A configuration where some pairs of the group lie inside the margin, but none right at a kink."""
+    robot = problem.robot
+    arm_of = np.asarray(problem.arrays.sphere_arm)
+    pairs = np.asarray(robot.self_pairs)
+    cross = arm_of[pairs[:, 0]] != arm_of[pairs[:, 1]]
+    clear = jax.jit(lambda q: _clearance_group(problem, group, q, step, problem.x_top_init), static_argnums=())
+    for _ in range(tries):
+        q = random_q(problem, rng, spread=1.2)
+        c, a = (np.asarray(v) for v in clear(q))
+        if arm_arm:
+            c, a = c[cross], a[cross]
+        inside = a & (c < margin - 1e-4)
+        if inside.any() and not (a & (np.abs(c - margin) < 1e-4)).any():
+            return q
+    raise AssertionError("no configuration with active pairs found")
+
+
+@pytest.mark.parametrize(
+    ("group", "step", "arm_arm"),
+    [
+        (6, 3, True),  # self: pairs of one sphere on each arm (arm-arm)
+        (2, 9, False),  # robot - blocks (b2 resting, seen by both arms)
+        (3, 3, False),  # carried block - obstacles
+        (4, 3, False),  # carried block - table
+    ],
+)
+def test_collision_gradients_match_finite_differences(handover, group, step, arm_arm):
+    problem = handover
+    margin = 0.05  # a wide margin makes active pairs easy to find; the term's form is the same
+    rng = np.random.default_rng(group)
+    q = _find_active(problem, group, step, margin, rng, arm_arm=arm_arm)
+    f = _penalty(problem, group, margin)
+    x_top = problem.x_top_init
+    assert float(f(q, x_top, step)) > 0
+    grad_q, grad_top = jax.grad(f, argnums=(0, 1))(q, x_top, step)
+    h = 1e-6
+    fd_q = np.array([(f(q + h * e, x_top, step) - f(q - h * e, x_top, step)) / (2 * h) for e in np.eye(q.size)])
+    np.testing.assert_allclose(grad_q, fd_q, rtol=1e-5, atol=1e-9 * np.abs(fd_q).max())
+    # The carried block's spheres also move with its grasp parameters.
+    fd_top = np.array([(f(q, x_top + h * e, step) - f(q, x_top - h * e, step)) / (2 * h) for e in np.eye(x_top.size)])
+    np.testing.assert_allclose(grad_top, fd_top, rtol=1e-5, atol=1e-9 * max(np.abs(fd_top).max(), 1.0))
+    if group in (3, 4):
+        assert np.abs(grad_top[:3]).max() > 0  # grasp 0 (right arm's) moves the carried block
