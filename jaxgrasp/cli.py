@@ -87,7 +87,13 @@ def _plan(args) -> int:
     for g in result.grasps:
         print(
             f"  grasp task {g['task']} ({g['arm']} on {g['block']}): x {g['x']:+.4f} y {g['y']:+.4f} "
-            f"theta {g['theta']:+.3f}"
+            f"theta {g['theta']:+.3f}{'' if g['inside'] else '  (outside the block side)'}"
+        )
+    for h in result.handovers:
+        p, q = h["position"], h["quat"]
+        print(
+            f"  handover task {h['task']} ({h['block']} to {h['to_arm']} at step {h['step']}): position "
+            f"[{p[0]:+.3f}, {p[1]:+.3f}, {p[2]:+.3f}] quat [{q[0]:+.3f}, {q[1]:+.3f}, {q[2]:+.3f}, {q[3]:+.3f}]"
         )
     out.mkdir(parents=True, exist_ok=True)
     from .viz.outputs import write_plan_outputs

@@ -178,12 +178,14 @@ class PlanningProblem:
                     x=float(g[0]),
                     y=float(g[1]),
                     theta=float(g[2]),
+                    inside=bool(np.all(np.abs(g[:2]) <= half)),
                 )
-                for (t, a), g in zip(layout.grasp_owner, grasps, strict=True)
+                for (t, a), g, half in zip(layout.grasp_owner, grasps, np.asarray(self.arrays.block_half), strict=True)
             ],
             handovers=handovers,
             keyframes=keyframes,
             joint_names=list(robot.joint_names),
+            arm_joints={arm.name: list(cols) for arm, cols in zip(robot.arms, layout.arm_joints, strict=True)},
             trajectory=o.trajectory,
             objective=float(o.objective),
             iterations=int(o.iterations),

@@ -32,10 +32,11 @@ class PlanResult:
     robot: str
     status: str
     solver_status: str
-    grasps: list[dict]  # task, block, arm, x, y, theta
+    grasps: list[dict]  # task, block, arm, x, y, theta, inside (the grasp point lies on the block side)
     handovers: list[dict]  # task, step, position, quat
     keyframes: list[dict]  # arm, step, kind, task, q
     joint_names: list[str]
+    arm_joints: dict[str, list[int]]  # arm name -> its columns of `trajectory`
     trajectory: np.ndarray  # (n + 1, dof)
     objective: float
     iterations: int
@@ -64,6 +65,10 @@ class PlanResult:
             out[f.name] = _plain(value)
         out["min_clearance"] = self.min_clearance
         out["feasible"] = self.feasible
+        out["arm_trajectories"] = {
+            arm: dict(joints=[self.joint_names[j] for j in cols], q=_plain(self.trajectory[:, cols]))
+            for arm, cols in self.arm_joints.items()
+        }
         return out
 
     def save_json(self, path: str | Path) -> None:
