@@ -1,23 +1,24 @@
 """jaxgrasp against the sequential PyRoki pipeline (centre-grasp IK, then trajectory optimization) on random UR5
 pick-and-place tasks: success rates, clearances and wall times side by side, from one run.
 
-    .venv/bin/python benchmarks/compare_peers.py --tasks 16 --steps 32   # needs: pip install -e '.[bench]'
+    .venv/bin/python benchmarks/compare_peers.py --tasks 20 --steps 32   # needs: pip install -e '.[bench]'
 
-Both planners' trajectories are judged by jaxgrasp's own diagnostics (`terms.min_clearance` at every step,
-TCP error at the pick and place steps against each planner's grasp targets): success = IK within 1 mm and
-1 degree and no penetration (`jaxgrasp.planner.result.feasible`). Half of the tasks have a sphere just above
-the block's centre at pick or place (as `blocked_center_scene` in tests/test_planner.py), which the peer's
-fixed centre grasp cannot avoid. Writes benchmarks/results/compare_peers.json.
+Both planners' trajectories are judged by jaxgrasp's own diagnostics (`jaxgrasp.planner.solve.diagnostics`:
+the smallest active sphere clearance at every step, the TCP error at the pick and place steps against the
+planner's grasp targets): success = IK within 1 mm and 1 degree and no penetration
+(`jaxgrasp.planner.result.feasible`). A task has a *blocked centre* when the centre grasp alone puts the
+gripper into an obstacle at pick or place; the peer, whose grasp is fixed there, cannot succeed on those.
+Writes benchmarks/results/compare_peers.json.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from importlib import metadata
@@ -30,12 +31,12 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxgrasp import PlanningProblem, grasp_pose  # noqa: E402
-from jaxgrasp.objectives import rotation_angle  # noqa: E402
-from jaxgrasp.planner import terms  # noqa: E402
+from jaxgrasp import PlanningProblem, grasp_pose, sphere_centers, tcp_poses  # noqa: E402
+from jaxgrasp.bench import random_task  # noqa: E402
+from jaxgrasp.bench.suite import MAX_OBSTACLES, PAD_CENTER, pad_obstacles  # noqa: E402
 from jaxgrasp.planner.result import feasible  # noqa: E402
-from jaxgrasp.robots.kinematics import tcp_and_spheres  # noqa: E402
-from jaxgrasp.scene import matrix_from_quat, quat_from_matrix, scene_from_dict  # noqa: E402
+from jaxgrasp.planner.solve import diagnostics  # noqa: E402
+from jaxgrasp.scene import matrix_from_quat, quat_from_matrix  # noqa: E402
 
 try:
     import pyroki_peer
@@ -44,95 +45,12 @@ except ImportError as err:
     sys.exit(f"compare_peers.py: error: the PyRoki peer needs the bench extra ({err}): pip install -e '.[bench]'")
 
 OUT = Path(__file__).resolve().parent / "results" / "compare_peers.json"
-UP = [np.pi / 2, 0.0, 0.0]  # block +y up: the centre grasp approaches top-down
-BLOCK_SIZE = [0.118, 0.023, 0.016]
-MAX_OBSTACLES = 12
-# Unused obstacle slots hold small spheres 10 m below the table, so that every task has the same array shapes
-# and each planner compiles once; nothing comes near them.
-PARKED = (0.0, 0.0, -10.0, 0.01)
 
 
-def _obstacles(rng: np.random.Generator, count: int, clear_of: list[np.ndarray]) -> list[tuple]:
-    """`count` spheres in the workspace, off the robot base and off the columns above the block poses."""
-    out = []
-    while len(out) < count:
-        r = rng.uniform(0.03, 0.08)
-        c = np.array([rng.uniform(-0.1, 0.8), rng.uniform(-0.7, 0.7), rng.uniform(r, 0.7)])
-        if np.hypot(c[0], c[1]) - r < 0.2:
-            continue
-        if any(np.hypot(*(c[:2] - p[:2])) - r < 0.12 for p in clear_of):
-            continue
-        out.append((*c, r))
-    return out
-
-
-def random_tasks(count: int, seed: int, steps: int) -> list[dict]:
-    """Seeded random one-block UR5 tasks: pick at step 0, place at step n, 0-12 obstacle spheres; every other
-    task has a sphere just above the block's centre at its pick or place pose."""
-    rng = np.random.default_rng(seed)
-    tasks = []
-    for i in range(count):
-        pick = np.array([rng.uniform(0.35, 0.6), rng.uniform(-0.45, -0.15), 0.0115])
-        place = np.array([rng.uniform(0.35, 0.6), rng.uniform(0.15, 0.45), 0.0115])
-        yaws = rng.uniform(-np.pi / 2, np.pi / 2, size=2)
-        spheres = _obstacles(rng, int(rng.integers(0, MAX_OBSTACLES + 1)), [pick, place])
-        blocked = ("pick", "place")[int(rng.integers(2))] if i % 2 else None
-        if blocked:
-            centre = pick if blocked == "pick" else place
-            spheres.append((centre[0], centre[1], 0.075, 0.035))
-        padded = spheres + [PARKED] * (MAX_OBSTACLES + 1 - len(spheres))
-        scene = scene_from_dict(
-            dict(
-                name=f"task{i}",
-                robot="ur5",
-                steps=steps,
-                table=dict(height=0.0),
-                blocks=[dict(name="b", size=BLOCK_SIZE, position=pick.tolist(), rpy=[UP[0], 0.0, yaws[0]])],
-                obstacles=[dict(type="sphere", center=list(s[:3]), radius=s[3]) for s in padded],
-                tasks=[
-                    dict(
-                        arm="arm",
-                        block="b",
-                        pick_step=0,
-                        place_step=steps,
-                        place_position=place.tolist(),
-                        place_rpy=[UP[0], 0.0, yaws[1]],
-                    )
-                ],
-            )
-        )
-        tasks.append(dict(scene=scene, blocked=blocked, obstacles=len(spheres)))
-    return tasks
-
-
-@functools.partial(jax.jit, static_argnums=0)
-def _diagnostics(levels, arrays, x_top, q):
-    """TCP position (m) and angle (rad) errors at the keyframes against the grasp targets of `x_top`, and the
-    smallest active clearance (m) at every step of the trajectory `q` `(n + 1, dof)`."""
-    layout = levels.layout
-    steps = np.array([k.step for k in layout.keyframes])
-    arms = np.array([k.arm for k in layout.keyframes])
-    r_t, p_t = terms.keyframe_targets(layout, arrays, x_top)
-    r_tcp, p_tcp, _ = jax.vmap(lambda qk: tcp_and_spheres(levels.robot, qk))(q[steps])
-    idx = np.arange(len(steps))
-    grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
-    clearance = jax.vmap(lambda qi, s: terms.min_clearance(levels.robot, arrays, qi, s, grasps, h_rot, h_pos))(
-        q, jnp.arange(q.shape[0])
-    )
-    return jnp.linalg.norm(p_tcp[idx, arms] - p_t, axis=-1), rotation_angle(r_tcp[idx, arms], r_t), clearance
-
-
-def judge(problem: PlanningProblem, x_top, trajectory) -> dict:
-    pos, ang, clearance = (
-        np.asarray(a) for a in _diagnostics(problem.levels, problem.arrays, jnp.asarray(x_top), jnp.asarray(trajectory))
-    )
-    ik_mm, ik_deg = 1e3 * pos, np.degrees(ang)
-    return dict(
-        success=feasible(ik_mm, ik_deg, clearance.min()),
-        ik_mm=float(ik_mm.max()),
-        ik_deg=float(ik_deg.max()),
-        min_clearance_mm=float(1e3 * clearance.min()),
-    )
+def random_tasks(count: int, seed: int, steps: int) -> list:
+    """`jaxgrasp bench`'s seeded random UR5 tasks (one block picked at step 0 and placed at step n, 0-12 obstacle
+    spheres, a third with one over the block centre), padded to 12 spheres so that each planner compiles once."""
+    return [pad_obstacles(random_task(seed, i, steps), MAX_OBSTACLES) for i in range(count)]
 
 
 def centre_targets(scene) -> np.ndarray:
@@ -145,7 +63,48 @@ def centre_targets(scene) -> np.ndarray:
     return np.array(out)
 
 
-def run_jaxgrasp(scene) -> tuple[PlanningProblem, object, float]:
+def blocked_centre(problem: PlanningProblem) -> str | None:
+    """Where ("pick", "place" or "both") the centre grasp puts a gripper sphere into an obstacle sphere.
+
+    The gripper is rigid in the TCP frame, so no IK is needed: its spheres are placed at the centre-grasp TCP
+    targets and checked against the obstacles.
+    """
+    robot, q = problem.robot, problem.arrays.q_home
+    gripper = robot.spheres_of_bodies(robot.arms[0].gripper_bodies)
+    r_tcp, p_tcp = (np.asarray(a)[0] for a in tcp_poses(robot, q))
+    local = (np.asarray(sphere_centers(robot, q))[gripper] - p_tcp) @ r_tcp
+    radius = np.asarray(robot.sphere_radius)[gripper]
+    obstacles = problem.scene.obstacle_spheres()
+    hits = []
+    for where, target in zip(("pick", "place"), centre_targets(problem.scene), strict=True):
+        centres = local @ matrix_from_quat(target[:4]).T + target[4:]
+        gap = np.linalg.norm(centres[:, None] - obstacles[None, :, :3], axis=-1) - radius[:, None] - obstacles[:, 3]
+        if gap.min() < 0:
+            hits.append(where)
+    return {0: None, 1: hits[0] if hits else None, 2: "both"}[len(hits)]
+
+
+_diagnostics = jax.jit(diagnostics, static_argnums=0)
+
+
+def judge(problem: PlanningProblem, x_top, trajectory: np.ndarray) -> dict:
+    """jaxgrasp's verdict on a trajectory `(n + 1, dof)` that grasps with `x_top`: the largest TCP errors at the
+    keyframes against the grasp targets, the smallest clearance over all steps, and success."""
+    layout = problem.layout
+    x_pose = np.concatenate([trajectory[k.step, list(layout.arm_joints[k.arm])] for k in layout.keyframes])
+    d = _diagnostics(
+        problem.levels, problem.arrays, problem.weights, *(jnp.asarray(a) for a in (x_top, x_pose, trajectory))
+    )
+    ik_mm, ik_deg, clearance = 1e3 * np.asarray(d.ik_position_error), np.degrees(d.ik_angle_error), d.clearance
+    return dict(
+        success=feasible(ik_mm, ik_deg, float(clearance.min())),
+        ik_mm=float(ik_mm.max()),
+        ik_deg=float(ik_deg.max()),
+        min_clearance_mm=float(1e3 * clearance.min()),
+    )
+
+
+def run_jaxgrasp(scene):
     t0 = time.perf_counter()
     problem = PlanningProblem(scene)
     result = problem.solve()
@@ -160,67 +119,71 @@ def run_peer(model, scene, max_iterations: int) -> tuple[np.ndarray, float]:
 
 
 def summary(rows: list[dict], key: str, compile_s: float) -> dict:
-    blocked = [r for r in rows if r["blocked"]]
-    open_ = [r for r in rows if not r["blocked"]]
-    rate = lambda rs: sum(r[key]["success"] for r in rs) / max(len(rs), 1)  # noqa: E731
+    rate = lambda rs: sum(r[key]["success"] for r in rs) / len(rs) if rs else None  # noqa: E731
     return dict(
         success=rate(rows),
-        success_blocked=rate(blocked),
-        success_open=rate(open_),
+        success_blocked=rate([r for r in rows if r["blocked"]]),
+        success_open=rate([r for r in rows if not r["blocked"]]),
         median_min_clearance_mm=statistics.median(r[key]["min_clearance_mm"] for r in rows),
         median_time_s=statistics.median(r[key]["time_s"] for r in rows),
         compile_s=compile_s,
     )
 
 
+def _percent(value) -> str:
+    return "-" if value is None else f"{value:.0%}"
+
+
+def _git(*args: str) -> str:
+    return subprocess.run(["git", *args], capture_output=True, text=True, cwd=Path(__file__).parent).stdout.strip()
+
+
+def _source() -> dict:
+    # The shared checkout may hold other engineers' uncommitted edits; the results say so.
+    return dict(commit=_git("rev-parse", "HEAD"), modified=_git("status", "--porcelain", "-uno").splitlines())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", type=int, default=16)
+    parser.add_argument("--tasks", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=32)
-    parser.add_argument(
-        "--peer-iterations", type=int, default=100, help="Levenberg-Marquardt steps of the PyRoki trajectory solve"
-    )
+    parser.add_argument("--peer-iterations", type=int, default=100, help="LM steps of the PyRoki trajectory solve")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args()
     if args.tasks < 1 or args.steps < 4 or args.peer_iterations < 1:
         parser.error("--tasks and --peer-iterations must be at least 1, --steps at least 4")
 
+    source = _source()  # at start-up, the state of the checkout the modules were just imported from
     robot, _ = load_peer_robot()
     print(f"PyRoki TCP = jaxgrasp TCP at 8 random configurations (max difference {check_tcp_fk(robot):.1e})")
-    tasks = random_tasks(args.tasks, args.seed, args.steps)
+    scenes = random_tasks(args.tasks, args.seed, args.steps)
     # First calls compile; compile time = first call minus the same task's timed call below.
-    t0 = time.perf_counter()
-    problem0, _, _ = run_jaxgrasp(tasks[0]["scene"])
-    first_jaxgrasp = time.perf_counter() - t0
+    problem0, _, first_jaxgrasp = run_jaxgrasp(scenes[0])
     model = pyroki_peer.peer_model(problem0)
-    _, first_peer = run_peer(model, tasks[0]["scene"], args.peer_iterations)
+    _, first_peer = run_peer(model, scenes[0], args.peer_iterations)
     print(f"first calls (compile + solve): jaxgrasp {first_jaxgrasp:.1f} s, PyRoki {first_peer:.1f} s")
 
     rows = []
-    for i, task in enumerate(tasks):
-        problem, result, t_ours = run_jaxgrasp(task["scene"])
-        trajectory, t_peer = run_peer(model, task["scene"], args.peer_iterations)
+    for scene in scenes:
+        problem, result, t_ours = run_jaxgrasp(scene)
+        trajectory, t_peer = run_peer(model, scene, args.peer_iterations)
         ours = judge(problem, result.x_top, result.trajectory)
-        # The planner's own report and this judgement must agree: the same functions on the same plan.
-        assert np.allclose(1e3 * result.min_clearance, ours["min_clearance_mm"], atol=1e-6), (
-            result.min_clearance,
-            ours,
-        )
-        peer = judge(problem, jnp.zeros(problem.layout.num_top), trajectory)
+        # The same functions on the same plan: this judgement must equal the planner's own report.
+        assert abs(1e3 * result.min_clearance - ours["min_clearance_mm"]) < 1e-6, (result.min_clearance, ours)
         rows.append(
             dict(
-                task=i,
-                blocked=task["blocked"],
-                obstacles=task["obstacles"],
+                task=scene.name,
+                blocked=blocked_centre(problem),
+                obstacles=int(np.sum(scene.obstacle_spheres()[:, 2] != PAD_CENTER[2])),
                 jaxgrasp=dict(**ours, time_s=t_ours, status=result.status, grasp=result.grasps[0]),
-                pyroki=dict(**peer, time_s=t_peer),
+                pyroki=dict(**judge(problem, np.zeros(problem.layout.num_top), trajectory), time_s=t_peer),
             )
         )
         print(
-            f"task {i:2d} ({task['blocked'] or 'open':5s}, {task['obstacles']:2d} obstacles): "
+            f"{scene.name} ({rows[-1]['blocked'] or 'open':5s}, {rows[-1]['obstacles']:2d} obstacles): "
             + "  ".join(
-                f"{name} {'ok ' if r['success'] else 'FAIL'} IK {r['ik_mm']:6.2f} mm {r['ik_deg']:5.2f} deg "
+                f"{name} {'ok  ' if r['success'] else 'FAIL'} IK {r['ik_mm']:6.2f} mm {r['ik_deg']:5.2f} deg "
                 f"clearance {r['min_clearance_mm']:6.1f} mm {r['time_s']:5.2f} s"
                 for name, r in (("jaxgrasp", rows[-1]["jaxgrasp"]), ("pyroki", rows[-1]["pyroki"]))
             ),
@@ -238,27 +201,20 @@ def main() -> None:
     )
     for name, s in results.items():
         print(
-            f"| {name} | {s['success']:.0%} | {s['success_blocked']:.0%} | {s['success_open']:.0%} | "
-            f"{s['median_min_clearance_mm']:.1f} | {s['median_time_s']:.2f} | {s['compile_s']:.1f} |"
+            f"| {name} | {_percent(s['success'])} | {_percent(s['success_blocked'])} | {_percent(s['success_open'])} "
+            f"| {s['median_min_clearance_mm']:.1f} | {s['median_time_s']:.2f} | {s['compile_s']:.1f} |"
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(
-        json.dumps(
-            dict(
-                command=" ".join(sys.argv),
-                tasks=args.tasks,
-                seed=args.seed,
-                steps=args.steps,
-                peer_iterations=args.peer_iterations,
-                machine=dict(platform=platform.platform(), processor=platform.processor(), cpus=os.cpu_count()),
-                versions={p: metadata.version(p) for p in ("jax", "jaxlib", "almond-pyroki", "almond-jaxls")},
-                summary=results,
-                per_task=rows,
-            ),
-            indent=1,
-            default=float,
-        )
+    report = dict(
+        command=" ".join(sys.argv),
+        args=dict(tasks=args.tasks, seed=args.seed, steps=args.steps, peer_iterations=args.peer_iterations),
+        machine=dict(platform=platform.platform(), cpus=os.cpu_count(), load_average=os.getloadavg()),
+        versions={p: metadata.version(p) for p in ("jax", "jaxlib", "almond-pyroki", "almond-jaxls")},
+        source=source,
+        summary=results,
+        per_task=rows,
     )
+    args.out.write_text(json.dumps(report, indent=1, default=float))
     print(f"\nwrote {args.out}")
 
 
