@@ -68,11 +68,7 @@ def peer_model(problem: PlanningProblem) -> PeerModel:
     decomposition, order = {}, []
     ours = problem.robot
     for link in robot.links.names:  # PyRoki orders the spheres by link, then as listed
-        spheres = (
-            [c for c in urdf.link_map[link].collisions if c.geometry.sphere is not None]
-            if link in urdf.link_map
-            else []
-        )
+        spheres = [c for c in urdf.link_map[link].collisions if c.geometry.sphere is not None]
         decomposition[link] = dict(
             centers=[c.origin[:3, 3].tolist() for c in spheres], radii=[c.geometry.sphere.radius for c in spheres]
         )

@@ -2,7 +2,7 @@
 
 The same kinematics as jaxgrasp's MJCF: one link per body, a revolute joint per hinge, the finger slides
 fixed at the `home` opening the planner holds them at, the TCP site as a fixed link `tcp`, and the
-collision spheres (group 3) as `<collision><sphere>` elements of their links. With `--check` (the default)
+collision spheres (group 3) as `<collision><sphere>` elements of their links. Then (unless `--no-check`)
 PyRoki's forward kinematics of `tcp` is compared with `jaxgrasp.tcp_poses` at random configurations.
 
     .venv/bin/python benchmarks/ur5_peer_urdf.py   # needs the bench extra: pip install -e '.[bench]'
