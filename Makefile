@@ -2,7 +2,7 @@
 PYTHON := .venv/bin/python
 VENV := .venv/.installed
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo test lint bench experiments clean
 
 venv: $(VENV)
 
@@ -25,6 +25,11 @@ lint: $(VENV)
 
 bench: $(VENV)
 	$(PYTHON) benchmarks/bench_kinematics.py
+
+# The paper's experiments (docs/notebooks) with their full settings: executed notebooks in out/notebooks,
+# figures in docs/figures. Slow: each compiles the planner's solve (the YuMi ones take longest).
+experiments: $(VENV)
+	$(PYTHON) docs/notebooks/run_all.py
 
 clean:
 	rm -rf out build dist .pytest_cache .ruff_cache *.egg-info
