@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..planner import PlanOptions, PlanResult
 from ..scene import Scene
-from .inputs import frozen_top, planning_problem
+from .inputs import planning_problem, top_variables
 
 
 def fixed_grasp(scene: Scene | str | Path, options: PlanOptions | None = None, x_top=None) -> PlanResult:
@@ -24,4 +24,4 @@ def fixed_grasp(scene: Scene | str | Path, options: PlanOptions | None = None, x
     """
     problem = planning_problem(scene, options)
     frozen = planning_problem(problem.scene, problem.options.replace(tol_grasp=float("inf")))
-    return frozen.solve(x_top0=frozen_top(frozen, x_top))
+    return frozen.solve(x_top0=top_variables(frozen, x_top))

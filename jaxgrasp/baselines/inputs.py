@@ -25,7 +25,7 @@ def planning_problem(scene: Scene | str | Path, options: PlanOptions | None) -> 
     return PlanningProblem(scene, options)
 
 
-def frozen_top(problem: PlanningProblem, x_top) -> jnp.ndarray:
+def top_variables(problem: PlanningProblem, x_top) -> jnp.ndarray:
     """`x_top` checked against the layout; None gives the block centres.
 
     The centre is x = y = theta = 0 for every grasp, with every handover pose at its initial guess (the

@@ -33,7 +33,7 @@ from ..planner.levels import PlannerLevels
 from ..planner.options import Weights
 from ..planner.solve import SolveOutput, diagnostics, home_pose, lower_warm_start
 from ..scene import Scene
-from .inputs import checked_array, frozen_top, planning_problem
+from .inputs import checked_array, planning_problem, top_variables
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,7 +79,7 @@ def penalty_method(
     cap = problem.options.max_iterations if max_iterations is None else max_iterations
     if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
         raise JaxgraspError(f"max_iterations = {max_iterations!r}: expected an integer >= 1")
-    x_top = problem.x_top_init if x_top0 is None else frozen_top(problem, x_top0)
+    x_top = problem.x_top_init if x_top0 is None else top_variables(problem, x_top0)
     t0 = time.perf_counter()
     out, penalty = _penalty_core(
         problem.levels,

@@ -23,7 +23,7 @@ from ..planner.levels import PlannerLevels, tolerances
 from ..planner.options import Weights
 from ..planner.solve import SolveOutput, diagnostics, home_pose, initial_motion
 from ..scene import Scene
-from .inputs import frozen_top, planning_problem
+from .inputs import planning_problem, top_variables
 
 
 def sequential(scene: Scene | str | Path, options: PlanOptions | None = None, x_top=None) -> PlanResult:
@@ -40,7 +40,7 @@ def sequential(scene: Scene | str | Path, options: PlanOptions | None = None, x_
         solve if the pose solve converged.
     """
     problem = planning_problem(scene, options)
-    x = frozen_top(problem, x_top)
+    x = top_variables(problem, x_top)
     t0 = time.perf_counter()
     out = sequential_core(problem.levels, problem.static_options, problem.arrays, problem.weights, x)
     out = jax.tree.map(lambda a: np.asarray(a)[None], out)  # a batch of one, as `PlanningProblem.solve` has
