@@ -176,7 +176,7 @@ def solve_trajopt(
 ) -> jax.Array:
     """Trajectory `(n + 1, dof)` from `q_ends[0]` to `q_ends[1]`, started on the straight line between them.
 
-    `max_iterations`: Levenberg-Marquardt steps (jaxls' default 100; on these tasks the solve always runs to it).
+    `max_iterations`: Levenberg-Marquardt steps (jaxls' default 100; the solves checked all ran to the cap).
     """
     num = model.table_active.shape[0]
     dt = 1.0 / (num - 1)
