@@ -42,7 +42,11 @@ try:
     import pyroki_peer
     from ur5_peer_urdf import check_tcp_fk, load_peer_robot
 except ImportError as err:
-    sys.exit(f"compare_peers.py: error: the PyRoki peer needs the bench extra ({err}): pip install -e '.[bench]'")
+    print(
+        f"compare_peers.py: error: the PyRoki peer needs the bench extra ({err}): pip install -e '.[bench]'",
+        file=sys.stderr,
+    )
+    sys.exit(2)
 
 OUT = Path(__file__).resolve().parent / "results" / "compare_peers.json"
 

@@ -158,7 +158,11 @@ def main() -> None:
         try:
             robot, _ = load_peer_robot(args.out)
         except ImportError:
-            sys.exit("ur5_peer_urdf.py: error: the check needs PyRoki: pip install -e '.[bench]' (or --no-check)")
+            print(
+                "ur5_peer_urdf.py: error: the check needs PyRoki: pip install -e '.[bench]' (or --no-check)",
+                file=sys.stderr,
+            )
+            sys.exit(2)
         print(f"PyRoki TCP = jaxgrasp TCP at 8 random configurations: max difference {check_tcp_fk(robot):.2e}")
 
 
