@@ -332,6 +332,18 @@ def test_block_diagonal_hessian_matches_dense():
     np.testing.assert_allclose(t_b, t_d, rtol=1e-10)
 
 
+def test_secant_correction_reaches_the_same_solution_in_fewer_iterations():
+    # The paper's approximation leaves out the lower maps' curvature, so its top level converges linearly;
+    # the structured secant correction restores fast convergence without changing the solution.
+    secant = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top, hessian=DenseHessian(secant=True))))
+    z0 = jnp.full(N_TOP, 0.5)
+    plain = trilevel_fns("banded")["solve"](z0, WARM["banded"], T_PARAMS, TRI_TOLS)
+    fast = jax.jit(secant.solve)(z0, WARM["banded"], T_PARAMS, TRI_TOLS)
+    assert fast.stats.status == Status.CONVERGED and bool(fast.lower_ok)
+    np.testing.assert_allclose(fast.xs[2], plain.xs[2], rtol=0, atol=1e-7)
+    assert int(fast.stats.iterations) < int(plain.stats.iterations), (fast.stats.iterations, plain.stats.iterations)
+
+
 # -- 5./6. a nonconvex bilevel problem: the PD Newton system, vmap, recompiles -----------------
 
 

@@ -88,7 +88,7 @@ class MultilevelProblem:
             lows, report = self.solve_below(k, x, lowers, uppers, params, tols)
             return level.objective(x, lows, uppers, params), lows, report
 
-        def system_fn(x, lowers):
+        def tangent_map(x, lowers):  # d lowers / d x_k as a function of dx (None when there are no lowers)
             tangent = None
             if below is not None:
                 zero_uppers = jax.tree.map(jnp.zeros_like, uppers)
@@ -96,9 +96,23 @@ class MultilevelProblem:
                 def tangent(dx):  # d lowers / d x_k along dx, at the converged lowers (no re-solve)
                     return self.lowers_tangent(k, x, lowers, uppers, params, tols, dx, zero_uppers, None)
 
-            return level.hessian.newton_system(level.objective, tangent, x, lowers, uppers, params)
+            return tangent
 
-        x, lowers, stats = newton_minimize(value_fn, system_fn, x0, lowers_warm, tols[k], level.options)
+        if getattr(level.hessian, "secant", False):
+
+            def system(x, lowers, memory):
+                tangent = tangent_map(x, lowers)
+                return level.hessian.secant_system(level.objective, tangent, x, lowers, uppers, params, memory)
+
+            memory0 = level.hessian.initial_memory(x0)
+        else:
+
+            def system(x, lowers):
+                tangent = tangent_map(x, lowers)
+                return level.hessian.newton_system(level.objective, tangent, x, lowers, uppers, params)
+
+            memory0 = None
+        x, lowers, stats = newton_minimize(value_fn, system, x0, lowers_warm, tols[k], level.options, memory0)
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
             status = jnp.where(

@@ -82,12 +82,20 @@ def _norm(a):
 
 
 def newton_minimize(
-    value_fn: ValueFn, system_fn: SystemFn, x0: Any, aux0: Any, tol: jax.Array, options: NewtonOptions
+    value_fn: ValueFn,
+    system_fn: SystemFn,
+    x0: Any,
+    aux0: Any,
+    tol: jax.Array,
+    options: NewtonOptions,
+    memory0: Any = None,
 ) -> tuple[Any, Any, NewtonStats]:
     """Minimise `value_fn(x, aux)[0]` from `x0`.
 
     `value_fn(x, aux_warm) -> (f, aux, report)` evaluates the objective (re-solving lower levels from the
     warm start `aux_warm`); `system_fn(x, aux) -> (g, d)` gives the gradient and a descent direction.
+    With `memory0` (e.g. a secant correction's state), `system_fn(x, aux, memory) -> (g, d, memory)` instead,
+    and the memory of each accepted iterate is passed to the next.
     Stops when ||g|| <= tol. Returns the minimiser, its `aux`, and statistics with the history.
 
     Each function has a single call site: iteration 0 is a zero step (d = 0 is accepted against f = +inf),
@@ -109,6 +117,7 @@ def newton_minimize(
         lower_ok: jax.Array
         lower_iterations: jax.Array
         history: History
+        memory: Any
 
     state = State(
         x0,
@@ -121,6 +130,7 @@ def newton_minimize(
         jnp.bool_(True),
         jnp.int32(0),
         History(nan, nan, nan, jnp.zeros(size, jnp.int32)),
+        () if memory0 is None else memory0,
     )
 
     def line_search(s: State):
@@ -150,7 +160,11 @@ def newton_minimize(
 
     def body(s: State):
         t, accepted, x_t, f_t, aux_t, ok_t, iters = line_search(s)
-        g_t, d_t = system_fn(x_t, aux_t)
+        if memory0 is None:
+            g_t, d_t = system_fn(x_t, aux_t)
+            memory_t = ()
+        else:
+            g_t, d_t, memory_t = system_fn(x_t, aux_t, s.memory)
         gnorm = _norm(g_t)
         it = s.it + 1
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
@@ -181,6 +195,7 @@ def newton_minimize(
             jnp.where(accepted, ok_t, s.lower_ok),
             s.lower_iterations + iters,
             history,
+            keep(memory_t, s.memory),
         )
 
     s = jax.lax.while_loop(cond, body, state)

@@ -50,13 +50,41 @@ class DenseHessian:
 
     - `eig_rel`, `eig_abs`: eigenvalue floor of the approximate Hessian (regularisation where it is not
       positive definite).
+    - `secant`: add a structured secant correction A for the tensor terms the approximation leaves out:
+      after each accepted step s with gradient change y, A is updated (Powell's symmetric Broyden update) so
+      that (J^T (d^2 O / dz^2) J + A) s = y, and Newton uses the floored magnitudes of the sum. Without it the
+      approximation converges linearly near the optimum; with it, superlinearly (Dennis, Gay and Welsch's
+      structured quasi-Newton idea).
     """
 
     eig_rel: float = 1e-8
     eig_abs: float = 1e-9
+    secant: bool = False
+
+    def initial_memory(self, x: jax.Array):
+        """Secant state: previous iterate, its gradient, the correction A, and whether they are set."""
+        return x, jnp.zeros_like(x), jnp.zeros((x.shape[0], x.shape[0]), x.dtype), jnp.bool_(False)
+
+    def secant_system(self, objective, lower_tangent, x, lowers, uppers, params, memory):
+        """Gradient, direction and updated memory with the structured secant correction."""
+        g, h = self.newton_matrix(objective, lower_tangent, x, lowers, uppers, params)
+        x_prev, g_prev, a, valid = memory
+        s, y = x - x_prev, g - g_prev
+        ss = s @ s
+        update = valid & (ss > (jnp.finfo(x.dtype).eps * (1 + x @ x)) ** 2)
+        ss = jnp.where(update, ss, 1.0)
+        r = y - (h + a) @ s
+        psb = (jnp.outer(r, s) + jnp.outer(s, r)) / ss - (r @ s) * jnp.outer(s, s) / ss**2
+        a = a + jnp.where(update, psb, 0.0)
+        return g, self.direction(h + a, g), (x, g, a, jnp.bool_(True))
 
     def newton_system(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
         """Gradient and direction; `lower_tangent(dx)` gives d(lower solutions) along dx (None: no lowers)."""
+        g, h = self.newton_matrix(objective, lower_tangent, x, lowers, uppers, params)
+        return g, self.direction(h, g)
+
+    def newton_matrix(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
+        """Gradient and the approximate Hessian J^T (d^2 O / dz^2) J itself (not yet made positive definite)."""
         if lower_tangent is None:
             phi = lambda v: objective(x + v, lowers, uppers, params)  # noqa: E731
         else:
@@ -68,9 +96,12 @@ class DenseHessian:
                 return objective(x + v, unravel(lower_flat + jac @ v), uppers, params)
 
         zero = jnp.zeros_like(x)
-        g = jax.grad(phi)(zero)
-        lam, vec = clip_eigenvalues(jax.hessian(phi)(zero), self.eig_rel, self.eig_abs)
-        return g, -(vec @ ((vec.T @ g) / lam))
+        return jax.grad(phi)(zero), jax.hessian(phi)(zero)
+
+    def direction(self, hessian: jax.Array, g: jax.Array) -> jax.Array:
+        """-H^-1 g with H's eigenvalues replaced by their floored magnitudes (a descent direction)."""
+        lam, vec = clip_eigenvalues(hessian, self.eig_rel, self.eig_abs)
+        return -(vec @ ((vec.T @ g) / lam))
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""
@@ -152,8 +183,19 @@ class BandedHessian:
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
         rhs = _directional(grad_x, uppers, params, d_uppers, d_params)
-        b = self.blocks(x, uppers, params, True)
-        factor = banded_cholesky(b)
+        exact = self.blocks(x, uppers, params, True)
+        exact_factor = banded_cholesky(exact)
+
+        def positive_semidefinite():
+            b = self.blocks(x, uppers, params, False)
+            eye = jnp.eye(x.shape[-1], dtype=x.dtype)
+            b = b._replace(diag=b.diag + self.damping * eye)
+            return b, banded_cholesky(b)
+
+        # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration
+        # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
+        usable = jnp.all(jnp.isfinite(exact_factor.diag))
+        b, factor = jax.lax.cond(usable, lambda: (exact, exact_factor), positive_semidefinite)
         return -jax.lax.custom_linear_solve(
             lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: banded_solve(factor, r), symmetric=True
         )

@@ -175,7 +175,7 @@ class PlannerLevels:
                 ),
                 Level(
                     self.grasp_objective,
-                    DenseHessian(),
+                    DenseHessian(secant=options.secant),
                     NewtonOptions(max_steps=options.max_iterations, objective_rtol=options.objective_rtol),
                     name="grasp",
                 ),

@@ -29,7 +29,7 @@ class Weights:
     grasp: float = 1e5  # in-block penalty O_grasp (per m^2)
     grasp_margin: float = 0.012  # m: keeps the finger pads inside the block side along x
     grasp_margin_y: float = 0.002  # m: the same along y (the grasp depth)
-    rest: float = 1.0  # pulls keyframe configurations to home: resolves IK redundancy (smaller crawls along it)
+    rest: float = 1e-3  # pulls keyframe configurations to home, resolving IK redundancy (use ~1 for 7-joint arms)
     keyframe_collision: float = 1.0  # factor on the collision weight at keyframes (mid level)
     handover_regularization: float = 1e-4  # keeps handover poses near their initial guess
     tol_motion: float = 1e-7  # gradient-norm tolerances, bottom to top
@@ -47,6 +47,7 @@ class PlanOptions:
     max_pose_iterations: int = 40
     max_motion_iterations: int = 40
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
+    secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
     seed: int = 0  # multi-start perturbations
 
     @classmethod
@@ -64,6 +65,10 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
                 static[key] = float(value)
+            elif key == "secant":
+                if not isinstance(value, bool):
+                    raise SceneError(f"{where}.{key} = {value!r}: expected true or false")
+                static[key] = value
             elif key in static_names:
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative integer")
