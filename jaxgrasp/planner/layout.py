@@ -116,6 +116,12 @@ def _block_spheres(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return local, radius, valid
 
 
+def _top_down_theta(block_quat) -> float:
+    """The grasp angle whose approach direction (block frame (sin t, -cos t, 0)) points most downwards."""
+    r = matrix_from_quat(block_quat)
+    return float(np.arctan2(-r[2, 0], r[2, 1]))
+
+
 def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Layout, ProblemArrays]:
     """Analyse the scene's timeline into a `Layout` and its `ProblemArrays`."""
     n, T, dof = scene.steps, scene.steps + 1, robot.dof
@@ -153,7 +159,8 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
             if guess is None:
                 # Holders of a handed-over block start at opposite ends, so their grippers stay apart.
                 offset = 0.0 if not task.handovers else (-0.3 if j % 2 == 0 else 0.3) * block.size[0]
-                guess = np.array([offset, 0.0, 0.0])
+                known = (pick_pos, pick_quat) if j == 0 else (None, task.place_quat) if j == len(holders) - 1 else None
+                guess = np.array([offset, 0.0, _top_down_theta(known[1]) if known else 0.0])
             grasp_init.append(np.asarray(guess, float))
             grasp_half.append(block.size[:2] / 2)
             arm = arm_index[arm_name]
