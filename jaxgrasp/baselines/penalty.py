@@ -48,7 +48,7 @@ class _Split:
 def penalty_method(
     scene: Scene | str | Path,
     options: PlanOptions | None = None,
-    penalty_weight: float = 1e-2,
+    penalty_weight: float = 1e-3,
     max_iterations: int | None = None,
     x_top0=None,
 ) -> PlanResult:
@@ -57,9 +57,9 @@ def penalty_method(
     It starts where the planner starts: `x_top0` (default: the scene's grasp guess), the keyframes solved
     for it (the pose level from home) and straight lines between them, so both methods share iteration 0.
     It stops when ||dF/dz|| <= `tol_grasp`, when a full step gains less than `objective_rtol` (relative),
-    or after `max_iterations` (default `options.max_iterations`; static). The default mu = 1e-2 converged
-    fastest of 1e-4 ... 1e2 on the UR5 blocked-centre scene; larger values make F stiffer, smaller ones
-    leave the lower levels further from stationary at its minimum.
+    or after `max_iterations` (default `options.max_iterations`; static). The default mu = 1e-3 gave
+    feasible plans near the planner's on the UR5 blocked-centre scene at n = 12 and 32; 1e-2 and above made
+    F stiffer (infeasible after 60 iterations at n = 32), 1e-4 left the lower levels further from stationary.
 
     Args:
         scene: a `Scene` or the path of a scene file.
@@ -97,7 +97,7 @@ def penalty_method(
 
 
 def penalty_terms(
-    problem: PlanningProblem, x_top, x_pose, trajectory, penalty_weight: float = 1e-2
+    problem: PlanningProblem, x_top, x_pose, trajectory, penalty_weight: float = 1e-3
 ) -> tuple[float, float]:
     """(O_grasp, mu * squared lower-level gradients) at a point, e.g. a planner result's.
 
