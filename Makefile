@@ -2,7 +2,7 @@
 PYTHON := .venv/bin/python
 VENV := .venv/.installed
 
-.PHONY: venv demo test lint bench experiments clean
+.PHONY: venv demo test test-slow lint bench experiments clean
 
 venv: $(VENV)
 
@@ -18,6 +18,10 @@ demo: $(VENV)
 
 test: $(VENV)
 	$(PYTHON) -m pytest -q
+
+# Also the dual-arm scenes that each compile their own solve (tens of minutes on a 2-core machine).
+test-slow: $(VENV)
+	JAXGRASP_SLOW_TESTS=1 $(PYTHON) -m pytest -q tests/test_yumi_scenes.py
 
 lint: $(VENV)
 	.venv/bin/ruff check .
