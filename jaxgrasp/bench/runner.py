@@ -102,6 +102,7 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             K=k,
             objective=records.number(out.objective[i]),
             status=out.status[i],
+            solver_status=out.solver_status[i],
             success=bool(out.success[i]),
             ik_max_mm=float(out.ik_position_error_mm[i].max(initial=0)),
             ik_max_deg=float(out.ik_angle_error_deg[i].max(initial=0)),

@@ -19,7 +19,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .plan import PlanningProblem, _status
-from .result import feasible
+from .result import STATUS_NAMES, feasible
 from .solve import home_pose, solve_core
 
 AXIS = "starts"
@@ -31,6 +31,7 @@ class StartsOutput:
 
     objective: np.ndarray  # (K,) final top-level objective
     status: tuple[str, ...]  # per start: a solver status name, or "infeasible" (see PlanResult.status)
+    solver_status: tuple[str, ...]  # per start: why the top-level loop stopped, feasible or not
     iterations: np.ndarray  # (K,) top-level Newton iterations
     grad_norm: np.ndarray  # (K,) final top-level gradient norm
     ik_position_error_mm: np.ndarray  # (K, keyframes)
@@ -79,6 +80,7 @@ def solve_starts(problem: PlanningProblem, starts: int, devices: list | None = N
     return StartsOutput(
         objective=out.objective,
         status=status,
+        solver_status=tuple(STATUS_NAMES[int(c)] for c in out.status),
         iterations=out.iterations,
         grad_norm=out.grad_norm,
         ik_position_error_mm=ik_mm,
