@@ -21,6 +21,7 @@ from jaxgrasp.bench.suite import MAX_OBSTACLES, REACH, SCENES, pad_obstacles
 from jaxgrasp.cli import main
 from jaxgrasp.planner import PlanningProblem, Weights
 from jaxgrasp.planner.precision import reachable_tolerances
+from jaxgrasp.planner.result import STATUS_NAMES
 
 K = 4
 CLI = [sys.executable, "-m", "jaxgrasp.cli"]
@@ -82,7 +83,8 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert line["K"] == K and line["steps"] == 8 and line["dtype"] == "float64"
         assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
         assert line["success"] == (line["status"] == "converged")
-        assert line["status"] in {"converged", "max_iterations", "lower_level_not_converged", "infeasible"}
+        assert line["status"] in {line["solver_status"], "infeasible"}
+        assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}
         assert np.isfinite(line["objective"]) and 0 <= line["iterations"] <= 2
         assert line["time_per_start_s"] == pytest.approx(line["wall_s"] / K)
         assert line["compile_s"] >= 0 and line["ik_max_mm"] >= 0

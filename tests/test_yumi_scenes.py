@@ -1,9 +1,9 @@
 """The paper's dual-arm scenes plan to feasible, converged solutions (small n), and the handover pose is the
 optimizer's: moving the place target moves it.
 
-Each scene is a separate compilation of the nested solve (minutes on a 2-core machine), so only the pyramid
-runs by default; the other bundled scenes and the handover test run with `JAXGRASP_SLOW_TESTS=1` (or
-`make test-slow`).
+Each scene is a separate compilation of the nested solve plus a solve of minutes on a 2-core machine (the
+pyramid alone took 488 s, more than the CI budget leaves), so these run with `JAXGRASP_SLOW_TESTS=1` (or
+`make test-slow`), not in the default suite.
 """
 
 import os
@@ -35,7 +35,7 @@ def assert_paper_quality(problem: PlanningProblem, result, converged: bool = Tru
 @pytest.mark.parametrize(
     "name",
     [
-        "yumi_pyramid",
+        pytest.param("yumi_pyramid", marks=SLOW),
         pytest.param("yumi_triple_truss", marks=SLOW),
         pytest.param("yumi_truss_handover", marks=SLOW),
         pytest.param("yumi_flip", marks=SLOW),
