@@ -9,6 +9,9 @@ with the default level).
 import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true")
+# The CLI turns on a persistent compilation cache in the user's home; tests that call it in-process must not
+# (it would also apply to every later compilation of the test session).
+os.environ.setdefault("JAXGRASP_CACHE_DIR", "")
 
 import jax  # noqa: E402
 
