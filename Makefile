@@ -16,8 +16,9 @@ $(VENV): pyproject.toml
 demo: $(VENV)
 	MUJOCO_GL=egl .venv/bin/jaxgrasp plan assets/scenes/ur5_pick_place.toml --out out/ur5_pick_place
 
+# One pytest process per test file, two at a time (scripts/run_tests.py says why).
 test: $(VENV)
-	$(PYTHON) -m pytest -q
+	$(PYTHON) scripts/run_tests.py
 
 # Also the dual-arm scenes that each compile their own solve (tens of minutes on a 2-core machine).
 test-slow: $(VENV)

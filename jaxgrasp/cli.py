@@ -127,6 +127,7 @@ def _bench(args) -> int:
         ("--repeats", args.repeats, 1),
         ("--max-iterations", args.max_iterations, 1),
         ("--steps", args.steps, 4),
+        ("--chunk", args.chunk, 0),
     ):
         if value is not None and value < least:
             raise JaxgraspError(f"{name} {value}: expected integers >= {least}")
@@ -160,6 +161,7 @@ def _bench(args) -> int:
         max_iterations=args.max_iterations,
         repeats=args.repeats,
         resume=args.resume,
+        chunk=-1 if args.chunk is None else (args.chunk or None),
     )
     out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)
@@ -206,6 +208,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true", help="skip the batches already complete in OUT/results.jsonl")
     p.add_argument("--max-iterations", type=int, default=None, help="top-level Newton iterations at most")
     p.add_argument("--repeats", type=int, default=1, help="timed solves per batch after compilation (median)")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="starts vmapped together per device; 0: all of them (default: all on a GPU, 1 on a CPU)",
+    )
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)
     try:

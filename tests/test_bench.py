@@ -1,5 +1,5 @@
 """`jaxgrasp bench`: the results files, resuming, a killed run, argument errors, the random suite, float32
-tolerances, and the same results sharded over 4 CPU devices as on one.
+tolerances, and the same results sharded over 4 CPU devices (vmapped per device) as on one (solved in turn).
 
 Every solve here is one layout (random UR5 tasks at n = 8, obstacles padded) with K = 4 and two top-level
 iterations, so the in-process solve compiles once. The 4-device run is a subprocess (the device count is
@@ -55,7 +55,7 @@ def sharded(args, tmp_path_factory):
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"  # keeps conftest's
     with (out / "log.txt").open("w") as log:
         proc = subprocess.Popen(
-            [*CLI, *args, "--platform", "cpu", "--out", str(out)],
+            [*CLI, *args, "--platform", "cpu", "--chunk", "0", "--out", str(out)],  # vmapped shards
             env=dict(os.environ, XLA_FLAGS=flags, JAXGRASP_CACHE_DIR=""),
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -188,6 +188,7 @@ def test_sharded_over_4_devices_matches_one_device(sharded, unsharded):
     assert proc.wait(timeout=900) == 0, (out / "log.txt").read_text()[-3000:]
     lines, reference = _lines(out), _lines(unsharded)
     assert {line["device_count"] for line in lines} == {4}
+    assert {line["chunk"] for line in lines} == {None} and {r["chunk"] for r in reference} == {1}
     assert [(line["scene"], line["start"]) for line in lines] == [(r["scene"], r["start"]) for r in reference]
     # Each start is the same computation on either device layout.
     np.testing.assert_allclose([line["objective"] for line in lines], [r["objective"] for r in reference], rtol=1e-9)

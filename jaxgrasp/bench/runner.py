@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from ..errors import JaxgraspError
 from ..planner import PlanningProblem, PlanOptions
-from ..planner.batch import solve_starts
+from ..planner.batch import default_chunk, solve_starts
 from ..planner.precision import reachable_tolerances
 from ..scene import Scene
 from . import records
@@ -32,6 +32,7 @@ class BenchSettings:
     steps: int | None = None
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
+    chunk: int | None = -1  # starts vmapped together per device (planner.batch.solve_starts)
     resume: bool = False
 
 
@@ -57,6 +58,7 @@ def run_bench(
         device_count=len(devices),
         seed=settings.seed,
         max_iterations=settings.max_iterations,
+        chunk=settings.chunk if settings.chunk != -1 else default_chunk(devices),
     )
     done = {records.batch_key(line) for line in kept}
     pad_to = max(len(s.obstacle_spheres()) for s in scenes)
@@ -92,8 +94,10 @@ def _problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
 
 
 def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: BenchSettings, context: dict):
-    out = solve_starts(problem, k)
-    timings = [out.solve_s] + [solve_starts(problem, k).solve_s for _ in range(settings.repeats - 1)]
+    out = solve_starts(problem, k, chunk=settings.chunk)
+    timings = [out.solve_s] + [
+        solve_starts(problem, k, chunk=settings.chunk).solve_s for _ in range(settings.repeats - 1)
+    ]
     wall = statistics.median(timings)
     return [
         dict(

@@ -133,12 +133,18 @@ def newton_minimize(
         () if memory0 is None else memory0,
     )
 
+    def running(s: State):
+        return (s.status < 0) & (s.it < options.max_steps)
+
     def line_search(s: State):
         slope = _dot(s.g, s.d)
 
         def cond(c):
             _, k, accepted, *_ = c
-            return (~accepted) & (k < options.max_backtracks)
+            # `running(s)` always holds when the loop runs unbatched. Under `vmap` the outer loop runs the
+            # body for every start until all are done, and a done start must not keep re-solving the levels
+            # below in its line search: that work is thrown away, and the batch would wait for it.
+            return (~accepted) & (k < options.max_backtracks) & running(s)
 
         def body(c):
             t, k, _, _, _, _, iters = c
@@ -154,9 +160,6 @@ def newton_minimize(
         init = (jnp.ones((), dtype), jnp.int32(0), jnp.bool_(False), s.x, s.f, (s.aux, s.lower_ok), jnp.int32(0))
         t, _, accepted, x_t, f_t, (aux_t, ok_t), iters = jax.lax.while_loop(cond, body, init)
         return t, accepted, x_t, f_t, aux_t, ok_t, iters
-
-    def cond(s: State):
-        return (s.status < 0) & (s.it < options.max_steps)
 
     def body(s: State):
         t, accepted, x_t, f_t, aux_t, ok_t, iters = line_search(s)
@@ -198,7 +201,7 @@ def newton_minimize(
             keep(memory_t, s.memory),
         )
 
-    s = jax.lax.while_loop(cond, body, state)
+    s = jax.lax.while_loop(running, body, state)
     status = jnp.where(s.status < 0, Status.MAX_STEPS, s.status)
     status = jnp.where((status == Status.CONVERGED) & ~s.lower_ok, Status.LOWER_NOT_CONVERGED, status)
     stats = NewtonStats(

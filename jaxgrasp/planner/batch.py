@@ -48,15 +48,32 @@ class StartsOutput:
         return np.array([s == "converged" for s in self.status])
 
 
-def solve_starts(problem: PlanningProblem, starts: int, devices: list | None = None) -> StartsOutput:
+def default_chunk(devices: list) -> int | None:
+    """Starts vmapped together on one device: all of its shard on an accelerator, one at a time on a CPU.
+
+    Vmapped starts run the nested Newton loops in lockstep (each loop until its slowest start is done);
+    an accelerator runs the starts of a chunk in parallel, while a CPU core runs them one after the other
+    anyway, so on a CPU lockstep only adds work: there, the starts are solved in turn (`lax.map`).
+    """
+    return 1 if devices[0].platform == "cpu" else None
+
+
+def solve_starts(
+    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None = -1
+) -> StartsOutput:
     """Solve `starts` initial guesses of `problem` at once, sharded over `devices` (default: all local ones).
 
     K is padded up to a multiple of the device count with copies of the first guess (real solves, whose
-    outputs are dropped), so every device gets the same static shard shape.
+    outputs are dropped), so every device gets the same static shard shape. Each device solves its shard
+    `chunk` starts at a time (vmapped; None: the whole shard at once; -1: `default_chunk`).
     """
     if starts < 1:
         raise ValueError(f"starts = {starts}: expected at least 1")
     devices = list(jax.local_devices() if devices is None else devices)
+    if chunk == -1:
+        chunk = default_chunk(devices)
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"chunk = {chunk}: expected at least 1 (or None for the whole shard)")
     mesh = Mesh(np.array(devices), (AXIS,))
     guesses, offsets = problem.start_guesses(starts)
     padded = -(-starts // len(devices)) * len(devices)
@@ -69,7 +86,7 @@ def solve_starts(problem: PlanningProblem, starts: int, devices: list | None = N
         jax.device_put(guesses, along),
         jax.device_put(offsets, along),
     )
-    compiled, compile_s = _compiled(problem, mesh, args)
+    compiled, compile_s = _compiled(problem, mesh, args, chunk)
     t0 = time.perf_counter()
     out = jax.block_until_ready(compiled(*args))
     solve_s = time.perf_counter() - t0
@@ -96,17 +113,23 @@ def solve_starts(problem: PlanningProblem, starts: int, devices: list | None = N
 _COMPILED: dict = {}
 
 
-def _compiled(problem: PlanningProblem, mesh: Mesh, args):
+def _compiled(problem: PlanningProblem, mesh: Mesh, args, chunk: int | None):
     """The batched solve compiled ahead of time for these argument shapes, and the seconds it took."""
     leaves, treedef = jax.tree.flatten(args)
-    key = (problem.levels, problem.static_options, mesh, treedef, tuple((a.shape, a.dtype) for a in leaves))
+    shapes = tuple((a.shape, a.dtype) for a in leaves)
+    key = (problem.levels, problem.static_options, mesh, treedef, shapes, chunk)
     if key in _COMPILED:
         return _COMPILED[key], 0.0
     levels, options = problem.levels, problem.static_options
 
     def shard(arrays, weights, x_top0, offsets):  # one device's starts
         x_pose0 = home_pose(levels.layout, arrays)
-        return jax.vmap(lambda x, o: solve_core(levels, options, arrays, weights, x, x_pose0, None, o))(x_top0, offsets)
+
+        def one(start):
+            x, o = start
+            return solve_core(levels, options, arrays, weights, x, x_pose0, None, o)
+
+        return jax.lax.map(one, (x_top0, offsets), batch_size=chunk or x_top0.shape[0])
 
     # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
     # shard_map types as replicated while the loop bodies make them per-device; the shards never

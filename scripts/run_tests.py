@@ -1,0 +1,67 @@
+"""Run the test suite one file per pytest process, two processes at a time (`make test`).
+
+Why not one pytest process: every test file compiles its own large XLA programs, and a single process
+that had compiled the whole suite's programs crashed inside XLA's CPU compiler (a segmentation fault in
+`tests/test_planner.py` after the files before it, which passes alone). One process per file keeps
+each file's state to itself, and two at a time use both cores of the CI machine while XLA compiles
+(mostly single-threaded). Arguments after the script name are passed to every pytest run; files named
+among them replace the default list.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+# The slowest files first, so that the two workers finish at about the same time.
+SLOW_FIRST = ("test_planner.py", "test_notebooks.py", "test_bench.py", "test_baselines.py", "test_dual_arm.py")
+WORKERS = 2
+
+
+def test_files(args: list[str]) -> tuple[list[str], list[str]]:
+    """The files to run (those named in `args`, else all of tests/) and the remaining pytest options."""
+    named = [a for a in args if a.endswith(".py")]
+    options = [a for a in args if not a.endswith(".py")]
+    if named:
+        return named, options
+    rank = {name: i for i, name in enumerate(SLOW_FIRST)}
+    files = sorted(ROOT.glob("tests/test_*.py"), key=lambda p: (rank.get(p.name, len(rank)), p.name))
+    return [str(p.relative_to(ROOT)) for p in files], options
+
+
+def run_file(path: str, options: list[str]) -> tuple[str, int, float, str]:
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", path, *options],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    return path, proc.returncode, time.perf_counter() - t0, proc.stdout
+
+
+def main(args: list[str]) -> int:
+    files, options = test_files(args)
+    t0 = time.perf_counter()
+    failed = []
+    with ThreadPoolExecutor(WORKERS) as pool:
+        for path, code, seconds, output in pool.map(lambda f: run_file(f, options), files):
+            # pytest exits 5 when a file collects no test (e.g. all skipped by a marker): not a failure.
+            ok = code in (0, 5)
+            print(f"===== {path}: {'passed' if ok else f'FAILED (exit code {code})'} in {seconds:.0f} s", flush=True)
+            print(output.rstrip(), flush=True)
+            if not ok:
+                failed.append(path)
+    print(f"===== {len(files) - len(failed)}/{len(files)} files passed in {time.perf_counter() - t0:.0f} s")
+    if failed:
+        print("failed: " + " ".join(failed))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
