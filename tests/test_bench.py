@@ -108,7 +108,7 @@ def test_results_lines_and_summaries_parse(unsharded):
 
 def test_resume_skips_complete_batches(args, unsharded, monkeypatch):
     calls = []
-    monkeypatch.setattr(runner, "solve_starts", lambda *a: calls.append(a))
+    monkeypatch.setattr(runner, "solve_starts", lambda *a, **o: calls.append(a))
     monkeypatch.setenv("JAXGRASP_CACHE_DIR", "")
     assert main([*args, "--out", str(unsharded), "--resume"]) == 0
     assert calls == [] and len(_lines(unsharded)) == 2 * K
@@ -125,11 +125,11 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
     monkeypatch.setenv("JAXGRASP_CACHE_DIR", "")
     path, real, on_disk = tmp_path / "results.jsonl", runner.solve_starts, []
 
-    def dies_in_second_batch(problem, k):
+    def dies_in_second_batch(problem, k, **options):
         on_disk.append(len(path.read_text().splitlines()) if path.exists() else 0)
         if len(on_disk) == 2:
             raise KeyboardInterrupt
-        return real(problem, k)
+        return real(problem, k, **options)
 
     monkeypatch.setattr(runner, "solve_starts", dies_in_second_batch)
     assert main([*args, "--out", str(tmp_path)]) == 130
@@ -139,7 +139,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
     with path.open("a") as f:
         f.write("".join(json.dumps(line) + "\n" for line in reference[K : K + 2]) + '{"scene": "rand')
     solved = []
-    monkeypatch.setattr(runner, "solve_starts", lambda problem, k: solved.append(k) or real(problem, k))
+    monkeypatch.setattr(runner, "solve_starts", lambda problem, k, **o: solved.append(k) or real(problem, k, **o))
     assert main([*args, "--out", str(tmp_path), "--resume"]) == 0
     assert solved == [K]
     lines = _lines(tmp_path)
