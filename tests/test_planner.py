@@ -98,7 +98,7 @@ def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocke
 def test_vmap_of_starts_equals_single_solves():
     problem = PlanningProblem(ur5_scene())
     guesses, _ = problem.start_guesses(4)
-    batched = problem.solve(x_top0=guesses)
+    batched = problem.solve(x_top0=guesses, chunk=None)  # vmapped together (on a CPU the default is in turn)
     for i in range(4):
         single = problem.solve(x_top0=guesses[i : i + 1])
         np.testing.assert_allclose(batched.starts["objectives"][i], single.objective, rtol=1e-9)

@@ -13,8 +13,9 @@ from tqdm import tqdm
 
 from ..errors import JaxgraspError
 from ..planner import PlanningProblem, PlanOptions
-from ..planner.batch import default_chunk, solve_starts
+from ..planner.batch import solve_starts
 from ..planner.precision import reachable_tolerances
+from ..planner.starts import default_chunk
 from ..scene import Scene
 from . import records
 from .suite import pad_obstacles

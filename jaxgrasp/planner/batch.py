@@ -1,7 +1,8 @@
 """Multi-start solves sharded over devices: every start's outcome, not just the best one.
 
 The K initial guesses of `PlanningProblem.start_guesses` are split over a 1-D mesh of devices (axis
-"starts"); each device runs the vmapped `solve_core` on its own shard through `jax.shard_map`. With the
+"starts"); each device runs `solve_core` on its own shard through `jax.shard_map`, vmapped `chunk` starts at
+a time (`starts.map_starts`). With the
 automatic partitioner instead, the vmapped while-loops of the solve would take one cross-device reduction
 per iteration (is any start still running?) and every device would run until the slowest start of the
 whole batch; in `shard_map` each device's loops stop with its own slowest start.
@@ -21,6 +22,7 @@ from jax.sharding import PartitionSpec as P
 from .plan import PlanningProblem, _status
 from .result import STATUS_NAMES, feasible
 from .solve import home_pose, solve_core
+from .starts import default_chunk, map_starts
 
 AXIS = "starts"
 
@@ -46,16 +48,6 @@ class StartsOutput:
     def success(self) -> np.ndarray:
         """(K,) bool: converged, IK within 1 mm / 1 degree and no penetration."""
         return np.array([s == "converged" for s in self.status])
-
-
-def default_chunk(devices: list) -> int | None:
-    """Starts vmapped together on one device: all of its shard on an accelerator, one at a time on a CPU.
-
-    Vmapped starts run the nested Newton loops in lockstep (each loop until its slowest start is done);
-    an accelerator runs the starts of a chunk in parallel, while a CPU core runs them one after the other
-    anyway, so on a CPU lockstep only adds work: there, the starts are solved in turn (`lax.map`).
-    """
-    return 1 if devices[0].platform == "cpu" else None
 
 
 def solve_starts(
@@ -129,7 +121,7 @@ def _compiled(problem: PlanningProblem, mesh: Mesh, args, chunk: int | None):
             x, o = start
             return solve_core(levels, options, arrays, weights, x, x_pose0, None, o)
 
-        return jax.lax.map(one, (x_top0, offsets), batch_size=chunk or x_top0.shape[0])
+        return map_starts(one, (x_top0, offsets), chunk)
 
     # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
     # shard_map types as replicated while the loop bodies make them per-device; the shards never

@@ -1,0 +1,24 @@
+"""How K starts share a device: vmapped together on an accelerator, one after the other on a CPU."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+
+
+def default_chunk(devices: list) -> int | None:
+    """Starts vmapped together on one device: all of them (None) on an accelerator, one at a time on a CPU.
+
+    Vmapped starts run the nested Newton loops in lockstep (each loop until its slowest start is done).
+    An accelerator runs the starts of a chunk in parallel; a CPU core runs them one after the other anyway,
+    so there lockstep only adds work and the starts are solved in turn.
+    """
+    return 1 if devices[0].platform == "cpu" else None
+
+
+def map_starts(solve_one: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
+    """`solve_one` over the leading axis of the pytree `starts`, `chunk` starts vmapped at a time (None: all)."""
+    size = jax.tree.leaves(starts)[0].shape[0]
+    return jax.lax.map(solve_one, starts, batch_size=min(chunk or size, size))
