@@ -161,7 +161,7 @@ def _bench(args) -> int:
         max_iterations=args.max_iterations,
         repeats=args.repeats,
         resume=args.resume,
-        chunk=-1 if args.chunk is None else (args.chunk or None),
+        chunk="auto" if args.chunk is None else (args.chunk or None),
     )
     out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions
+from jaxgrasp.planner.starts import default_chunk, map_starts
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -93,6 +94,23 @@ def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocke
     assert abs(optimized.grasps[0]["x"]) > 0.02
     assert optimized.status == "converged", optimized.status
     assert np.all(np.isfinite(optimized.trajectory))
+
+
+@pytest.mark.parametrize("chunk", [None, 1, 2, 5])
+def test_map_starts_covers_every_start_in_order(chunk):
+    # 5 starts in chunks of 2 leave a remainder of 1; a while-loop whose trip count depends on the start
+    # checks that vmapped lanes and sequential chunks give the same per-start results.
+    def collatz_steps(x):
+        return jax.lax.while_loop(
+            lambda c: c[0] != 1, lambda c: (jnp.where(c[0] % 2 == 0, c[0] // 2, 3 * c[0] + 1), c[1] + 1), (x, 0)
+        )[1]
+
+    starts = jnp.array([1, 6, 7, 12, 27])
+    np.testing.assert_array_equal(map_starts(collatz_steps, starts, chunk), [0, 8, 16, 9, 111])
+
+
+def test_cpu_solves_starts_in_turn():
+    assert default_chunk(jax.devices("cpu")) == 1
 
 
 def test_vmap_of_starts_equals_single_solves():

@@ -33,7 +33,7 @@ class BenchSettings:
     steps: int | None = None
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
-    chunk: int | None = -1  # starts vmapped together per device (planner.batch.solve_starts)
+    chunk: int | None | str = "auto"  # starts vmapped together per device (planner.batch.solve_starts)
     resume: bool = False
 
 
@@ -59,7 +59,7 @@ def run_bench(
         device_count=len(devices),
         seed=settings.seed,
         max_iterations=settings.max_iterations,
-        chunk=settings.chunk if settings.chunk != -1 else default_chunk(devices),
+        chunk=default_chunk(devices) if settings.chunk == "auto" else settings.chunk,
     )
     done = {records.batch_key(line) for line in kept}
     pad_to = max(len(s.obstacle_spheres()) for s in scenes)

@@ -1,11 +1,11 @@
 """Multi-start solves sharded over devices: every start's outcome, not just the best one.
 
 The K initial guesses of `PlanningProblem.start_guesses` are split over a 1-D mesh of devices (axis
-"starts"); each device runs `solve_core` on its own shard through `jax.shard_map`, vmapped `chunk` starts at
-a time (`starts.map_starts`). With the
-automatic partitioner instead, the vmapped while-loops of the solve would take one cross-device reduction
-per iteration (is any start still running?) and every device would run until the slowest start of the
-whole batch; in `shard_map` each device's loops stop with its own slowest start.
+"starts"); each device runs `solve_core` on its own shard through `jax.shard_map`, vmapped `chunk` starts
+at a time (`starts.map_starts`). With the automatic partitioner instead, the vmapped while-loops of the
+solve would take one cross-device reduction per iteration (is any start still running?) and every device
+would run until the slowest start of the whole batch; in `shard_map` each device's loops stop with its own
+slowest start.
 """
 
 from __future__ import annotations
@@ -51,18 +51,18 @@ class StartsOutput:
 
 
 def solve_starts(
-    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None = -1
+    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None | str = "auto"
 ) -> StartsOutput:
     """Solve `starts` initial guesses of `problem` at once, sharded over `devices` (default: all local ones).
 
     K is padded up to a multiple of the device count with copies of the first guess (real solves, whose
     outputs are dropped), so every device gets the same static shard shape. Each device solves its shard
-    `chunk` starts at a time (vmapped; None: the whole shard at once; -1: `default_chunk`).
+    `chunk` starts at a time (vmapped; None: the whole shard at once; "auto": `default_chunk`).
     """
     if starts < 1:
         raise ValueError(f"starts = {starts}: expected at least 1")
     devices = list(jax.local_devices() if devices is None else devices)
-    if chunk == -1:
+    if chunk == "auto":
         chunk = default_chunk(devices)
     if chunk is not None and chunk < 1:
         raise ValueError(f"chunk = {chunk}: expected at least 1 (or None for the whole shard)")

@@ -101,16 +101,16 @@ class PlanningProblem:
         starts: int = 1,
         x_top0: jax.Array | None = None,
         warm: PlanResult | None = None,
-        chunk: int | None = -1,
+        chunk: int | None | str = "auto",
     ) -> PlanResult:
         """Plan with `starts` initial guesses in one compiled solve; returns the best.
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
-        `chunk`: starts vmapped together (None: all; -1: `starts.default_chunk`, all on a GPU, one at a time
-        on a CPU).
+        `chunk`: starts vmapped together (None: all; "auto": `starts.default_chunk`, all on a GPU, one at
+        a time on a CPU).
         """
         t0 = time.perf_counter()
-        if chunk == -1:
+        if chunk == "auto":
             chunk = default_chunk(jax.devices())
         if warm is not None:
             x_top0 = jnp.asarray(warm.x_top)[None]
