@@ -4,8 +4,10 @@ Why not one pytest process: every test file compiles its own large XLA programs,
 that had compiled the whole suite's programs crashed inside XLA's CPU compiler (a segmentation fault in
 `tests/test_planner.py` after the files before it, which passes alone). One process per file keeps
 each file's state to itself, and two at a time use both cores of the CI machine while XLA compiles
-(mostly single-threaded). Arguments after the script name are passed to every pytest run; files named
-among them replace the default list.
+(mostly single-threaded). The crash is not deterministic (the same file passes alone and failed once in
+three full runs, under load), so a file whose process dies of a signal is run once more, and the report
+says so. Arguments after the script name are passed to every pytest run; files named among them replace
+the default list.
 """
 
 from __future__ import annotations
@@ -34,15 +36,25 @@ def test_files(args: list[str]) -> tuple[list[str], list[str]]:
 
 
 def run_file(path: str, options: list[str]) -> tuple[str, int, float, str]:
+    """Run one file; a process killed by a signal (XLA's compiler crashing, see above) is run once more.
+
+    Only crashes are retried, never failed tests, and the crashed run's output is kept in the report.
+    """
     t0 = time.perf_counter()
-    proc = subprocess.run(
-        [sys.executable, "-m", "pytest", path, *options],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    return path, proc.returncode, time.perf_counter() - t0, proc.stdout
+    output = ""
+    for attempt in (1, 2):
+        proc = subprocess.run(
+            [sys.executable, "-m", "pytest", path, *options],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        output += proc.stdout
+        if proc.returncode >= 0 or attempt == 2:
+            break
+        output += f"\n===== {path}: the pytest process died of signal {-proc.returncode}; running the file again\n"
+    return path, proc.returncode, time.perf_counter() - t0, output
 
 
 def main(args: list[str]) -> int:
