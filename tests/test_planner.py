@@ -116,7 +116,7 @@ def test_cpu_solves_starts_in_turn():
 def test_vmap_of_starts_equals_single_solves():
     problem = PlanningProblem(ur5_scene())
     guesses, _ = problem.start_guesses(4)
-    batched = problem.solve(x_top0=guesses, chunk=None)  # vmapped together (on a CPU the default is in turn)
+    batched = problem.solve(x_top0=guesses)
     for i in range(4):
         single = problem.solve(x_top0=guesses[i : i + 1])
         np.testing.assert_allclose(batched.starts["objectives"][i], single.objective, rtol=1e-9)

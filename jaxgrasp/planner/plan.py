@@ -19,7 +19,6 @@ from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
 from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
-from .starts import default_chunk, map_starts
 
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
@@ -96,31 +95,19 @@ class PlanningProblem:
             offsets.append(bump * rng.normal(0, 0.1, size=(1, dof)))
         return jnp.asarray(np.stack(guesses)), jnp.asarray(np.stack(offsets))
 
-    def solve(
-        self,
-        starts: int = 1,
-        x_top0: jax.Array | None = None,
-        warm: PlanResult | None = None,
-        chunk: int | None | str = "auto",
-    ) -> PlanResult:
-        """Plan with `starts` initial guesses in one compiled solve; returns the best.
+    def solve(self, starts: int = 1, x_top0: jax.Array | None = None, warm: PlanResult | None = None) -> PlanResult:
+        """Plan with `starts` initial guesses solved at once (vmap); returns the best.
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
-        `chunk`: starts vmapped together (None: all; "auto": `starts.default_chunk`, all on a GPU, one at
-        a time on a CPU).
         """
         t0 = time.perf_counter()
-        if chunk == "auto":
-            chunk = default_chunk(jax.devices())
         if warm is not None:
             x_top0 = jnp.asarray(warm.x_top)[None]
             x_pose0 = jnp.asarray(warm.x_pose)[None]
             x_motion0 = jnp.asarray(warm.trajectory)[None]
-            out = map_starts(
-                lambda s: solve_core(self.levels, self.static_options, self.arrays, self.weights, *s),
-                (x_top0, x_pose0, x_motion0),
-                chunk,
-            )
+            out = jax.vmap(
+                lambda t, p, m: solve_core(self.levels, self.static_options, self.arrays, self.weights, t, p, m)
+            )(x_top0, x_pose0, x_motion0)
         else:
             if x_top0 is None:
                 guesses, offsets = self.start_guesses(starts)
@@ -128,13 +115,11 @@ class PlanningProblem:
                 guesses = jnp.atleast_2d(jnp.asarray(x_top0))
                 offsets = jnp.zeros((guesses.shape[0], self.layout.num_steps + 1, self.layout.dof))
             x_pose0 = home_pose(self.layout, self.arrays)
-            out = map_starts(
-                lambda s: solve_core(
-                    self.levels, self.static_options, self.arrays, self.weights, s[0], x_pose0, None, s[1]
-                ),
-                (guesses, offsets.astype(guesses.dtype)),
-                chunk,
-            )
+            out = jax.vmap(
+                lambda t, o: solve_core(
+                    self.levels, self.static_options, self.arrays, self.weights, t, x_pose0, None, o
+                )
+            )(guesses, offsets.astype(guesses.dtype))
         out = jax.tree.map(np.asarray, out)
         return self._result(out, time.perf_counter() - t0)
 
