@@ -81,7 +81,7 @@ def _plan(args) -> int:
         )
     print(
         f"status {result.status} after {result.iterations} iterations in {result.solve_time_s:.2f} s "
-        f"(compilation included); IK max {result.ik_position_error_mm.max():.3f} mm / "
+        f"(compiling took {result.compile_time_s:.1f} s before); IK max {result.ik_position_error_mm.max():.3f} mm / "
         f"{result.ik_angle_error_deg.max():.3f} deg; min clearance {1e3 * result.min_clearance:.1f} mm"
     )
     for g in result.grasps:

@@ -94,6 +94,8 @@ def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocke
     assert abs(optimized.grasps[0]["x"]) > 0.02
     assert optimized.status == "converged", optimized.status
     assert np.all(np.isfinite(optimized.trajectory))
+    # The second problem has the same layout and static options: it reuses the first one's executable.
+    assert frozen.compile_time_s == 0
 
 
 @pytest.mark.parametrize("chunk", [None, 1, 2, 5])
@@ -120,6 +122,7 @@ def test_vmap_of_starts_equals_single_solves():
     for i in range(4):
         single = problem.solve(x_top0=guesses[i : i + 1])
         np.testing.assert_allclose(batched.starts["objectives"][i], single.objective, rtol=1e-9)
+        assert i == 0 or single.compile_time_s == 0  # the batch of one is compiled once, then reused
     assert batched.objective == pytest.approx(min(batched.starts["objectives"]))
 
 

@@ -28,6 +28,7 @@ from ..multilevel import DenseHessian, History, NewtonOptions
 from ..multilevel.newton import LowerReport, newton_minimize
 from ..multilevel.strategies import clip_eigenvalues
 from ..planner import PlanningProblem, PlanOptions, PlanResult
+from ..planner.aot import compiled
 from ..planner.layout import Layout, ProblemArrays
 from ..planner.levels import PlannerLevels
 from ..planner.options import Weights
@@ -80,18 +81,13 @@ def penalty_method(
     if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
         raise JaxgraspError(f"max_iterations = {max_iterations!r}: expected an integer >= 1")
     x_top = problem.x_top_init if x_top0 is None else top_variables(problem, x_top0)
+    static = (problem.levels, dataclasses.replace(problem.static_options, max_iterations=cap))
+    args = (problem.arrays, problem.weights, jnp.asarray(penalty_weight, x_top.dtype), x_top, _free_entries(problem))
+    executable, compile_s = compiled(_penalty_core, static, args)
     t0 = time.perf_counter()
-    out, penalty = _penalty_core(
-        problem.levels,
-        dataclasses.replace(problem.static_options, max_iterations=cap),
-        problem.arrays,
-        problem.weights,
-        jnp.asarray(penalty_weight, x_top.dtype),
-        x_top,
-        _free_entries(problem),
-    )
+    out, penalty = jax.block_until_ready(executable(*args))
     out = jax.tree.map(lambda a: np.asarray(a)[None], out)  # a batch of one, as `PlanningProblem.solve` has
-    result = problem._result(out, time.perf_counter() - t0)
+    result = problem._result(out, time.perf_counter() - t0, compile_s)
     result.history["penalty"] = np.asarray(penalty)[: result.iterations + 1]
     return result
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..multilevel import History, MultilevelProblem, Status
 from ..planner import PlanOptions, PlanResult
+from ..planner.aot import compiled
 from ..planner.layout import ProblemArrays
 from ..planner.levels import PlannerLevels, tolerances
 from ..planner.options import Weights
@@ -41,10 +42,11 @@ def sequential(scene: Scene | str | Path, options: PlanOptions | None = None, x_
     """
     problem = planning_problem(scene, options)
     x = top_variables(problem, x_top)
+    static, args = (problem.levels, problem.static_options), (problem.arrays, problem.weights, x)
+    executable, compile_s = compiled(sequential_core, static, args)
     t0 = time.perf_counter()
-    out = sequential_core(problem.levels, problem.static_options, problem.arrays, problem.weights, x)
-    out = jax.tree.map(lambda a: np.asarray(a)[None], out)  # a batch of one, as `PlanningProblem.solve` has
-    return problem._result(out, time.perf_counter() - t0)
+    out = jax.tree.map(lambda a: np.asarray(a)[None], executable(*args))  # a batch of one, as `solve` has
+    return problem._result(out, time.perf_counter() - t0, compile_s)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))

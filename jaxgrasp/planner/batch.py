@@ -19,6 +19,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
+from .aot import compiled
 from .plan import PlanningProblem, _status
 from .result import STATUS_NAMES, feasible
 from .solve import home_pose, solve_core
@@ -78,9 +79,9 @@ def solve_starts(
         jax.device_put(guesses, along),
         jax.device_put(offsets, along),
     )
-    compiled, compile_s = _compiled(problem, mesh, args, chunk)
+    executable, compile_s = compiled(_sharded_solve, (problem.levels, problem.static_options, mesh, chunk), args)
     t0 = time.perf_counter()
-    out = jax.block_until_ready(compiled(*args))
+    out = jax.block_until_ready(executable(*args))
     solve_s = time.perf_counter() - t0
     out = jax.tree.map(lambda a: np.asarray(a)[:starts], out)
     ik_mm, ik_deg = 1e3 * out.ik_position_error, np.degrees(out.ik_angle_error)
@@ -102,18 +103,7 @@ def solve_starts(
     )
 
 
-_COMPILED: dict = {}
-
-
-def _compiled(problem: PlanningProblem, mesh: Mesh, args, chunk: int | None):
-    """The batched solve compiled ahead of time for these argument shapes, and the seconds it took."""
-    leaves, treedef = jax.tree.flatten(args)
-    shapes = tuple((a.shape, a.dtype) for a in leaves)
-    key = (problem.levels, problem.static_options, mesh, treedef, shapes, chunk)
-    if key in _COMPILED:
-        return _COMPILED[key], 0.0
-    levels, options = problem.levels, problem.static_options
-
+def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, x_top0, offsets):
     def shard(arrays, weights, x_top0, offsets):  # one device's starts
         x_pose0 = home_pose(levels.layout, arrays)
 
@@ -127,6 +117,4 @@ def _compiled(problem: PlanningProblem, mesh: Mesh, args, chunk: int | None):
     # shard_map types as replicated while the loop bodies make them per-device; the shards never
     # communicate, so that check has nothing to protect here.
     batched = jax.shard_map(shard, mesh=mesh, in_specs=(P(), P(), P(AXIS), P(AXIS)), out_specs=P(AXIS), check_vma=False)
-    t0 = time.perf_counter()
-    _COMPILED[key] = jax.jit(batched).lower(*args).compile()
-    return _COMPILED[key], time.perf_counter() - t0
+    return batched(arrays, weights, x_top0, offsets)

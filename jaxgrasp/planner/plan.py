@@ -14,6 +14,7 @@ from ..robots import Robot, load_robot
 from ..scene import Scene, load_scene
 from ..scene.rotations import quat_from_matrix
 from . import terms
+from .aot import compiled
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
@@ -99,31 +100,36 @@ class PlanningProblem:
         """Plan with `starts` initial guesses solved at once (vmap); returns the best.
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
+        The result's `compile_time_s` is the ahead-of-time compilation of this batch shape (0 when a problem
+        of the same layout compiled it before) and `solve_time_s` the solve alone.
         """
+        fn, static, args = self._solve_args(starts, x_top0, warm)
+        executable, compile_s = compiled(fn, static, args)
         t0 = time.perf_counter()
-        if warm is not None:
-            x_top0 = jnp.asarray(warm.x_top)[None]
-            x_pose0 = jnp.asarray(warm.x_pose)[None]
-            x_motion0 = jnp.asarray(warm.trajectory)[None]
-            out = jax.vmap(
-                lambda t, p, m: solve_core(self.levels, self.static_options, self.arrays, self.weights, t, p, m)
-            )(x_top0, x_pose0, x_motion0)
-        else:
-            if x_top0 is None:
-                guesses, offsets = self.start_guesses(starts)
-            else:
-                guesses = jnp.atleast_2d(jnp.asarray(x_top0))
-                offsets = jnp.zeros((guesses.shape[0], self.layout.num_steps + 1, self.layout.dof))
-            x_pose0 = home_pose(self.layout, self.arrays)
-            out = jax.vmap(
-                lambda t, o: solve_core(
-                    self.levels, self.static_options, self.arrays, self.weights, t, x_pose0, None, o
-                )
-            )(guesses, offsets.astype(guesses.dtype))
-        out = jax.tree.map(np.asarray, out)
-        return self._result(out, time.perf_counter() - t0)
+        out = jax.tree.map(np.asarray, jax.block_until_ready(executable(*args)))
+        return self._result(out, time.perf_counter() - t0, compile_s)
 
-    def _result(self, out: SolveOutput, elapsed: float) -> PlanResult:
+    def compile(self, starts: int = 1, warm: PlanResult | None = None) -> float:
+        """Compile the solve of `starts` starts (or a warm start) ahead of time; returns the seconds it took."""
+        return compiled(*self._solve_args(starts, None, warm))[1]
+
+    def _solve_args(self, starts, x_top0, warm) -> tuple:  # (function, static arguments, traced arguments)
+        static, params = (self.levels, self.static_options), (self.arrays, self.weights)
+        if warm is not None:
+            warm_start = (
+                jnp.asarray(warm.x_top)[None],
+                jnp.asarray(warm.x_pose)[None],
+                jnp.asarray(warm.trajectory)[None],
+            )
+            return _solve_warm, static, (*params, *warm_start)
+        if x_top0 is None:
+            guesses, offsets = self.start_guesses(starts)
+        else:
+            guesses = jnp.atleast_2d(jnp.asarray(x_top0))
+            offsets = jnp.zeros((guesses.shape[0], self.layout.num_steps + 1, self.layout.dof))
+        return _solve_cold, static, (*params, guesses, offsets.astype(guesses.dtype))
+
+    def _result(self, out: SolveOutput, elapsed: float, compile_s: float) -> PlanResult:
         k = out.objective.shape[0]
         feas = np.array(
             [
@@ -200,6 +206,7 @@ class PlanningProblem:
             ik_angle_error_deg=np.degrees(o.ik_angle_error),
             clearance=o.clearance,
             solve_time_s=elapsed,
+            compile_time_s=compile_s,
             starts=dict(objectives=out.objective, statuses=statuses, best=best),
             x_top=o.x_top,
             x_pose=o.x_pose,
@@ -218,6 +225,18 @@ def plan(scene: Scene | str, options: PlanOptions | None = None, starts: int = 1
 def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None = None) -> PlanResult:
     """Re-solve a changed scene (same tasks, moved obstacles or targets) warm-started from `previous`."""
     return PlanningProblem(scene, options).solve(warm=previous)
+
+
+# -- the vmapped multi-start solves, compiled by `aot.compiled` -------------------------------------------
+def _solve_cold(levels, options, arrays, weights, guesses, offsets):
+    x_pose0 = home_pose(levels.layout, arrays)
+    one = lambda x, o: solve_core(levels, options, arrays, weights, x, x_pose0, None, o)  # noqa: E731
+    return jax.vmap(one)(guesses, offsets)
+
+
+def _solve_warm(levels, options, arrays, weights, x_top0, x_pose0, x_motion0):
+    one = lambda x, p, m: solve_core(levels, options, arrays, weights, x, p, m)  # noqa: E731
+    return jax.vmap(one)(x_top0, x_pose0, x_motion0)
 
 
 # -- jitted derivative helpers ------------------------------------------------------------------------------

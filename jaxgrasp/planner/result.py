@@ -45,7 +45,8 @@ class PlanResult:
     ik_position_error_mm: np.ndarray  # (keyframes,)
     ik_angle_error_deg: np.ndarray
     clearance: np.ndarray  # (n + 1,) smallest sphere clearance per step, m
-    solve_time_s: float
+    solve_time_s: float  # the solve alone, compilation excluded
+    compile_time_s: float  # ahead-of-time compilation for this call (0 when reused from an earlier one)
     starts: dict  # objectives, statuses, best
     x_top: np.ndarray = dataclasses.field(repr=False)
     x_pose: np.ndarray = dataclasses.field(repr=False)
