@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions
+from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.starts import default_chunk, map_starts
 from jaxgrasp.scene import scene_from_dict
 
@@ -109,6 +110,18 @@ def test_map_starts_covers_every_start_in_order(chunk):
 
     starts = jnp.array([1, 6, 7, 12, 27])
     np.testing.assert_array_equal(map_starts(collatz_steps, starts, chunk), [0, 8, 16, 9, 111])
+
+
+def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
+    # On a GPU the default float32 precision is TF32, too coarse for the Newton systems.
+    def scaled_product(scale, a, b):
+        return scale * (a @ b)
+
+    a = jnp.ones((3, 3), jnp.float32)
+    executable, _ = compiled(scaled_product, (2.0,), (a, a))
+    assert "operand_precision={highest,highest}" in executable.as_text()
+    np.testing.assert_allclose(executable(a, a), 6.0)
+    assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
 def test_cpu_solves_starts_in_turn():
