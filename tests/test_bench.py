@@ -28,7 +28,7 @@ CLI = [sys.executable, "-m", "jaxgrasp.cli"]
 # The bundled pick-and-place with the top level stopped at its initial point (a traced tolerance): a scene of
 # the random tasks' layout whose starts succeed after the lower levels' solve.
 EASY = (SCENES / "ur5_pick_place.toml").read_text().replace('name = "ur5_pick_place"', 'name = "easy"')
-EASY += "\n[solver]\ntol_grasp = 1e9\n"
+EASY = EASY.replace("[solver]\n", "[solver]\ntol_grasp = 1e9\n")
 
 
 def _exit_code(argv) -> int:
