@@ -33,16 +33,18 @@ def assert_paper_quality(problem: PlanningProblem, result, converged: bool = Tru
 
 
 @pytest.mark.parametrize(
-    "name",
+    "name, steps",
     [
-        pytest.param("yumi_pyramid", marks=SLOW),
-        pytest.param("yumi_triple_truss", marks=SLOW),
-        pytest.param("yumi_truss_handover", marks=SLOW),
-        pytest.param("yumi_flip", marks=SLOW),
+        pytest.param("yumi_pyramid", 12, marks=SLOW),
+        # Its own n = 30: rescaled to 12, one step would remain between a place and the next pick.
+        pytest.param("yumi_triple_truss", None, marks=SLOW),
+        pytest.param("yumi_truss_handover", 12, marks=SLOW),
+        pytest.param("yumi_flip", 12, marks=SLOW),
     ],
 )
-def test_bundled_scene_converges(name):
-    problem = PlanningProblem(with_steps(load_scene(SCENES / f"{name}.toml"), 12))
+def test_bundled_scene_converges(name, steps):
+    scene = load_scene(SCENES / f"{name}.toml")
+    problem = PlanningProblem(scene if steps is None else with_steps(scene, steps))
     assert_paper_quality(problem, problem.solve())
 
 
