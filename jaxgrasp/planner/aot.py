@@ -1,4 +1,5 @@
-"""Ahead-of-time compilation, so that results report compile time and solve time apart."""
+"""Ahead-of-time compilation, so that results report compile time and solve time apart, and the float32
+precision every planner program is traced with."""
 
 from __future__ import annotations
 
@@ -9,6 +10,21 @@ from collections.abc import Callable
 import jax
 
 _EXECUTABLES: dict = {}
+
+
+def full_precision(fn: Callable) -> Callable:
+    """`fn` traced with full-precision float32 products.
+
+    GPUs otherwise multiply float32 in TF32 (10-bit mantissa), which breaks the Newton systems (an H200 run
+    in float32 stopped nonfinite at the first iteration) and puts millimetre errors into the kinematics.
+    """
+
+    @functools.wraps(fn)
+    def traced(*args, **kwargs):
+        with jax.default_matmul_precision("highest"):
+            return fn(*args, **kwargs)
+
+    return traced
 
 
 def compiled(fn: Callable, static: tuple, args: tuple):
@@ -22,8 +38,5 @@ def compiled(fn: Callable, static: tuple, args: tuple):
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
-    # Full-precision float32 products: GPUs otherwise multiply float32 in TF32 (10-bit mantissa), which
-    # breaks the Newton systems (an H200 run in float32 stopped nonfinite at the first iteration).
-    with jax.default_matmul_precision("highest"):
-        _EXECUTABLES[key] = jax.jit(functools.partial(fn, *static)).lower(*args).compile()
+    _EXECUTABLES[key] = jax.jit(full_precision(functools.partial(fn, *static))).lower(*args).compile()
     return _EXECUTABLES[key], time.perf_counter() - t0

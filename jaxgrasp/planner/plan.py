@@ -14,7 +14,7 @@ from ..robots import Robot, load_robot
 from ..scene import Scene, load_scene
 from ..scene.rotations import quat_from_matrix
 from . import terms
-from .aot import compiled
+from .aot import compiled, full_precision
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
@@ -253,8 +253,8 @@ def _top_objective_impl(levels, options, arrays, weights, x_top):
     return problem.reduced_objective(2, x_top, warm, (), (arrays, weights), tolerances(weights))
 
 
-_top_objective = jax.jit(_top_objective_impl, static_argnums=(0, 1))
-_top_gradient = jax.jit(jax.jacfwd(_top_objective_impl, argnums=4), static_argnums=(0, 1))
+_top_objective = jax.jit(full_precision(_top_objective_impl), static_argnums=(0, 1))
+_top_gradient = jax.jit(jax.jacfwd(full_precision(_top_objective_impl), argnums=4), static_argnums=(0, 1))
 
 
 def _lower_solution_impl(levels, options, arrays, weights, x_top):
@@ -263,7 +263,7 @@ def _lower_solution_impl(levels, options, arrays, weights, x_top):
     return problem.lower_solution(2, x_top, warm, (), (arrays, weights), tolerances(weights))
 
 
-_lower_solution = jax.jit(_lower_solution_impl, static_argnums=(0, 1))
+_lower_solution = jax.jit(full_precision(_lower_solution_impl), static_argnums=(0, 1))
 
 
 def block_trajectories(problem: PlanningProblem, result: PlanResult) -> tuple[np.ndarray, np.ndarray]:
@@ -275,6 +275,7 @@ def block_trajectories(problem: PlanningProblem, result: PlanResult) -> tuple[np
 
 
 @functools.partial(jax.jit, static_argnums=0)
+@full_precision
 def _block_poses(levels: PlannerLevels, arrays: ProblemArrays, x_top, q):
     from ..robots.kinematics import tcp_and_spheres
 
