@@ -128,6 +128,7 @@ def _bench(args) -> int:
         ("--max-iterations", args.max_iterations, 1),
         ("--steps", args.steps, 4),
         ("--chunk", args.chunk, 0),
+        ("--line-search-trials", args.line_search_trials, 1),
     ):
         if value is not None and value < least:
             raise JaxgraspError(f"{name} {value}: expected integers >= {least}")
@@ -162,6 +163,7 @@ def _bench(args) -> int:
         repeats=args.repeats,
         resume=args.resume,
         chunk="auto" if args.chunk is None else (args.chunk or None),
+        line_search_trials=args.line_search_trials,
     )
     out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)
@@ -213,6 +215,12 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="starts vmapped together per device; 0: all of them (default: all on a GPU, 1 on a CPU)",
+    )
+    p.add_argument(
+        "--line-search-trials",
+        type=int,
+        default=None,
+        help="top-level step sizes evaluated at once per line-search round (default: the scene's, else 1)",
     )
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)

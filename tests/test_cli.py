@@ -127,3 +127,15 @@ def test_console_script_error_has_no_traceback():
     assert "Traceback" not in proc.stderr
     assert proc.stderr.splitlines()[-1].startswith("jaxgrasp: error: unknown robot 'nothing'")
     # stdout is not checked: mujoco.mjx prints "Failed to import warp" there when warp is absent
+
+
+def test_check_rejects_zero_line_search_trials(capsys, tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(SCENE.format(steps=8, solver="[solver]\nline_search_trials = 0\n"))
+    assert main(["check", str(path)]) == 2
+    assert "solver.line_search_trials = 0: expected an integer >= 1" in _error_line(capsys)
+
+
+def test_bench_rejects_zero_line_search_trials(capsys):
+    assert main(["bench", "--line-search-trials", "0"]) == 2
+    assert "--line-search-trials 0: expected integers >= 1" in _error_line(capsys)

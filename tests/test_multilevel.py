@@ -508,3 +508,33 @@ def test_lower_not_converged_is_reported():
     assert sol.stats.status != Status.CONVERGED
     assert sol.stats.status in (Status.LOWER_NOT_CONVERGED, Status.LINE_SEARCH_FAILED)
     assert all_finite(sol.xs)
+
+
+def test_line_search_trials_at_once_take_the_same_steps_as_backtracking_in_turn():
+    # Evaluating m halvings per round (vmapped) must pick the step that backtracking one trial at a time
+    # picks: every trial starts from the same warm start of the level below.
+    def bottom(x0, lowers, uppers, params):  # x0*(x1) = x1, through a Newton solve
+        (x1,) = uppers
+        return 0.5 * jnp.sum((x0 - x1) ** 2) + 0.05 * jnp.sum(x0**4)
+
+    def top(x1, lowers, uppers, params):
+        (x0,) = lowers
+        return rosenbrock(x0) + 0.01 * jnp.sum(x1**2)
+
+    start, tols = jnp.array([-1.2, 1.0]), (1e-12, 1e-8)
+
+    def solve(trials):
+        options = NewtonOptions(max_steps=60, line_search_trials=trials)
+        problem = MultilevelProblem((Level(bottom), Level(top, options=options)))
+        return jax.jit(problem.solve)(start, (jnp.zeros(2),), None, tols)
+
+    in_turn, at_once = solve(1), solve(3)
+    steps = np.asarray(in_turn.stats.history.step_size)
+    assert in_turn.stats.status == Status.CONVERGED
+    assert np.nanmin(steps[1 : int(in_turn.stats.iterations) + 1]) <= 0.125  # it did backtrack, over rounds of 3
+    assert int(at_once.stats.iterations) == int(in_turn.stats.iterations)
+    np.testing.assert_allclose(at_once.stats.history.step_size, steps, rtol=0, atol=0)
+    np.testing.assert_allclose(at_once.stats.history.objective, in_turn.stats.history.objective, rtol=1e-13)
+    np.testing.assert_allclose(at_once.xs[1], in_turn.xs[1], rtol=0, atol=1e-12)
+    # Every evaluated trial's lower-level work is counted, so the parallel rounds report more of it.
+    assert int(at_once.stats.lower_iterations) > int(in_turn.stats.lower_iterations)

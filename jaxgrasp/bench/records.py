@@ -12,12 +12,12 @@ import math
 import os
 from pathlib import Path
 
-SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform")
+SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform", "line_search_trials")
 
 
 def batch_key(line: dict) -> tuple:
     """What identifies a line's batch: scene, K and the settings that change results."""
-    return (line["scene"], line["K"], *(line[s] for s in SETTINGS))
+    return (line["scene"], line["K"], *(line.get(s) for s in SETTINGS))  # .get: lines from before a setting existed
 
 
 def complete_lines(path: Path) -> tuple[list[dict], bool]:

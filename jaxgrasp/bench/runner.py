@@ -34,6 +34,7 @@ class BenchSettings:
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
     chunk: int | None | str = "auto"  # starts vmapped together per device (planner.batch.solve_starts)
+    line_search_trials: int | None = None  # top level's step sizes per line-search round (None: the scene's)
     resume: bool = False
 
 
@@ -59,6 +60,7 @@ def run_bench(
         device_count=len(devices),
         seed=settings.seed,
         max_iterations=settings.max_iterations,
+        line_search_trials=settings.line_search_trials,
         chunk=default_chunk(devices) if settings.chunk == "auto" else settings.chunk,
     )
     done = {records.batch_key(line) for line in kept}
@@ -70,7 +72,7 @@ def run_bench(
             for k in settings.starts:
                 key = records.batch_key(dict(context, scene=scene.name, K=k, steps=scene.steps))
                 if key not in done:
-                    problem = problem or _problem(pad_obstacles(scene, pad_to), settings)
+                    problem = problem or bench_problem(pad_obstacles(scene, pad_to), settings)
                     lines = _batch_lines(problem, scene, k, settings, context)
                     records.append_batch(path, lines)
                     kept += lines
@@ -86,10 +88,14 @@ def run_bench(
     return write_summary(out, lines, settings_out)
 
 
-def _problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
+def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
+    """The problem `jaxgrasp bench` solves for a scene: its solver table, the settings' overrides, and
+    tolerances the current float precision can reach."""
     options = PlanOptions.from_dict(scene.solver)
     if settings.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=settings.max_iterations)
+    if settings.line_search_trials is not None:
+        options = dataclasses.replace(options, line_search_trials=settings.line_search_trials)
     weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
     return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
 

@@ -35,12 +35,18 @@ class NewtonOptions:
     - `objective_rtol`: also stop (converged) once a full step lowers f by less than objective_rtol (1 + |f|).
       Zero for levels whose stationarity the levels above rely on (the paper requires g = 0 there); a top
       level may use it, since its approximate Hessian converges only linearly.
+    - `line_search_trials`: step sizes the line search evaluates at once (vmapped), m consecutive halvings
+      per round, taking the longest one accepted. Every trial starts from the same warm start, so the step is
+      the one backtracking in turn would take; what changes is the number of rounds run one after another.
+      Under `vmap` over starts each round runs its lower-level solves as long as the slowest start's, so
+      fewer rounds cut that lockstep; on a CPU core the extra trials only add work (keep 1 there).
     """
 
     max_steps: int = 50
     max_backtracks: int = 30
     armijo: float = 1e-4
     objective_rtol: float = 0.0
+    line_search_trials: int = 1
 
 
 class History(NamedTuple):
@@ -49,7 +55,7 @@ class History(NamedTuple):
     objective: jax.Array  # (max_steps + 1,)
     grad_norm: jax.Array  # (max_steps + 1,)
     step_size: jax.Array  # (max_steps + 1,)
-    lower_iterations: jax.Array  # (max_steps + 1,) int: Newton steps spent in the levels below
+    lower_iterations: jax.Array  # (max_steps + 1,) int: Newton steps spent in the levels below, every trial
 
 
 class NewtonStats(NamedTuple):
@@ -136,8 +142,13 @@ def newton_minimize(
     def running(s: State):
         return (s.status < 0) & (s.it < options.max_steps)
 
+    trials = options.line_search_trials
+
     def line_search(s: State):
         slope = _dot(s.g, s.d)
+        # Near the optimum the decrease c1 t g.d falls below rounding noise in f; tolerate that noise
+        # so that a converging Newton step is not rejected.
+        noise = 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(jnp.where(jnp.isfinite(s.f), s.f, 0.0)))
 
         def cond(c):
             _, k, accepted, *_ = c
@@ -146,16 +157,25 @@ def newton_minimize(
             # below in its line search: that work is thrown away, and the batch would wait for it.
             return (~accepted) & (k < options.max_backtracks) & running(s)
 
-        def body(c):
-            t, k, _, _, _, _, iters = c
+        def trial(t):
             x_t = jax.tree.map(lambda x, d: x + t * d, s.x, s.d)
             f_t, aux_t, report = value_fn(x_t, s.aux)
-            # Near the optimum the decrease c1 t g.d falls below rounding noise in f; tolerate that noise
-            # so that a converging Newton step is not rejected.
-            noise = 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(jnp.where(jnp.isfinite(s.f), s.f, 0.0)))
             ok = jnp.isfinite(f_t) & (f_t <= s.f + options.armijo * t * slope + noise)
-            t_next = t * jnp.where(ok, 1.0, 0.5).astype(dtype)
-            return t_next, k + 1, ok, x_t, f_t, (aux_t, report.ok), iters + report.iterations
+            return ok, x_t, f_t, (aux_t, report.ok), report.iterations
+
+        def body(c):
+            t, k, *_, iters = c
+            if trials == 1:  # static
+                ok, x_t, f_t, aux_t, spent = trial(t)
+                return t * jnp.where(ok, 1.0, 0.5).astype(dtype), k + 1, ok, x_t, f_t, aux_t, iters + spent
+            ts = t * 0.5 ** jnp.arange(trials, dtype=dtype)
+            oks, x_ts, f_ts, aux_ts, spent = jax.vmap(trial)(ts)
+            oks = oks & (k + jnp.arange(trials) < options.max_backtracks)
+            ok = jnp.any(oks)
+            pick = jnp.where(ok, jnp.argmax(oks), trials - 1)  # the longest accepted step, else the shortest
+            take = lambda tree: jax.tree.map(lambda a: a[pick], tree)  # noqa: E731
+            t_next = jnp.where(ok, ts[pick], 0.5 * ts[-1])
+            return t_next, k + trials, ok, take(x_ts), take(f_ts), take(aux_ts), iters + jnp.sum(spent, dtype=jnp.int32)
 
         init = (jnp.ones((), dtype), jnp.int32(0), jnp.bool_(False), s.x, s.f, (s.aux, s.lower_ok), jnp.int32(0))
         t, _, accepted, x_t, f_t, (aux_t, ok_t), iters = jax.lax.while_loop(cond, body, init)

@@ -176,7 +176,11 @@ class PlannerLevels:
                 Level(
                     self.grasp_objective,
                     DenseHessian(secant=options.secant),
-                    NewtonOptions(max_steps=options.max_iterations, objective_rtol=options.objective_rtol),
+                    NewtonOptions(
+                        max_steps=options.max_iterations,
+                        objective_rtol=options.objective_rtol,
+                        line_search_trials=options.line_search_trials,
+                    ),
                     name="grasp",
                 ),
             )

@@ -48,6 +48,7 @@ class PlanOptions:
     max_motion_iterations: int = 40
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
+    line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
     seed: int = 0  # multi-start perturbations
 
     @classmethod
@@ -70,8 +71,9 @@ class PlanOptions:
                     raise SceneError(f"{where}.{key} = {value!r}: expected true or false")
                 static[key] = value
             elif key in static_names:
-                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                    raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative integer")
+                least = 1 if key == "line_search_trials" else 0
+                if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                    raise SceneError(f"{where}.{key} = {value!r}: expected an integer >= {least}")
                 static[key] = value
             else:
                 known = sorted(weight_names | static_names)
