@@ -2,8 +2,9 @@
 
 For each K (and each top-level `line_search_trials` m) the batch is compiled and solved once, then solved
 again under `jax.profiler.trace`; the Perfetto trace is read back and summarised per top-level iteration of
-the slowest start (the loop count the batch runs in lockstep); `--max-iterations` keeps the trace small. A device busy far below the wall time means
-the solve is bound by launch latency and loop control, not by arithmetic.
+the slowest start (the loop count the batch runs in lockstep). `--max-iterations` keeps the trace small. A
+device busy time far below the wall time means the solve is bound by launch latency and loop control, not
+by arithmetic.
 
     python3 benchmarks/profile_starts.py --platform gpu --dtype float32 --starts 1 64 --line-search-trials 1 4
 """
