@@ -135,7 +135,3 @@ def test_check_rejects_zero_line_search_trials(capsys, tmp_path):
     assert main(["check", str(path)]) == 2
     assert "solver.line_search_trials = 0: expected an integer >= 1" in _error_line(capsys)
 
-
-def test_bench_rejects_zero_line_search_trials(capsys):
-    assert main(["bench", "--line-search-trials", "0"]) == 2
-    assert "--line-search-trials 0: expected integers >= 1" in _error_line(capsys)

@@ -15,7 +15,7 @@ from ..errors import JaxgraspError
 from ..planner import PlanningProblem, PlanOptions
 from ..planner.batch import solve_starts
 from ..planner.precision import reachable_tolerances
-from ..planner.starts import default_chunk
+from ..planner.starts import default_chunk, default_line_search_trials
 from ..scene import Scene
 from . import records
 from .suite import pad_obstacles
@@ -34,7 +34,9 @@ class BenchSettings:
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
     chunk: int | None | str = "auto"  # starts vmapped together per device (planner.batch.solve_starts)
-    line_search_trials: int | None = None  # top level's step sizes per line-search round (None: the scene's)
+    # Top level's step sizes per line-search round; None: the scene's own, or default_line_search_trials
+    # where the scene sets none.
+    line_search_trials: int | None = None
     resume: bool = False
 
 
@@ -60,7 +62,6 @@ def run_bench(
         device_count=len(devices),
         seed=settings.seed,
         max_iterations=settings.max_iterations,
-        line_search_trials=settings.line_search_trials,
         chunk=default_chunk(devices) if settings.chunk == "auto" else settings.chunk,
     )
     done = {records.batch_key(line) for line in kept}
@@ -70,7 +71,10 @@ def run_bench(
         for scene in scenes:
             problem = None
             for k in settings.starts:
-                key = records.batch_key(dict(context, scene=scene.name, K=k, steps=scene.steps))
+                trials = line_search_trials(scene, settings)
+                key = records.batch_key(
+                    dict(context, scene=scene.name, K=k, steps=scene.steps, line_search_trials=trials)
+                )
                 if key not in done:
                     problem = problem or bench_problem(pad_obstacles(scene, pad_to), settings)
                     lines = _batch_lines(problem, scene, k, settings, context)
@@ -82,10 +86,24 @@ def run_bench(
                         f"({lines[0]['time_per_start_s']:.4f} s per start), compile {lines[0]['compile_s']:.1f} s"
                     )
                 bar.update()
-    wanted = {records.batch_key(dict(context, scene=s.name, K=k, steps=s.steps)) for s, k in batches}
+    wanted = {
+        records.batch_key(
+            dict(context, scene=s.name, K=k, steps=s.steps, line_search_trials=line_search_trials(s, settings))
+        )
+        for s, k in batches
+    }
     lines = [line for line in kept if records.batch_key(line) in wanted]
     settings_out = dict(context, starts=list(settings.starts), steps=settings.steps, repeats=settings.repeats)
     return write_summary(out, lines, settings_out)
+
+
+def line_search_trials(scene: Scene, settings: BenchSettings) -> int:
+    """The top level's line-search trials per round for a scene: the settings', the scene's, or the device default."""
+    if settings.line_search_trials is not None:
+        return settings.line_search_trials
+    if "line_search_trials" in scene.solver:
+        return PlanOptions.from_dict(scene.solver).line_search_trials  # validated like every solver option
+    return default_line_search_trials(jax.devices())
 
 
 def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
@@ -94,8 +112,7 @@ def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
     options = PlanOptions.from_dict(scene.solver)
     if settings.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=settings.max_iterations)
-    if settings.line_search_trials is not None:
-        options = dataclasses.replace(options, line_search_trials=settings.line_search_trials)
+    options = dataclasses.replace(options, line_search_trials=line_search_trials(scene, settings))
     weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
     return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
 
@@ -127,6 +144,7 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             solve_s_repeats=timings,
             steps=scene.steps,
             **context,
+            line_search_trials=problem.options.line_search_trials,
         )
         for i in range(k)
     ]

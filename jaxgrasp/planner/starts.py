@@ -18,6 +18,16 @@ def default_chunk(devices: list) -> int | None:
     return 1 if devices[0].platform == "cpu" else None
 
 
+def default_line_search_trials(devices: list) -> int:
+    """Top-level step sizes tried at once per line-search round: 8 on an accelerator, 1 on a CPU.
+
+    On an accelerator a round of 8 trials costs about one trial's latency, and fewer rounds mean fewer lockstep
+    lower-level solves (measured on an H200: one start 1.17 s against 2.13 s, 64 starts 13 s against over 110 s).
+    A CPU pays for every trial, and most top-level steps are accepted at the first.
+    """
+    return 1 if devices[0].platform == "cpu" else 8
+
+
 def map_starts(solve_one: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
     """`solve_one` over the leading axis of the pytree `starts`, `chunk` starts vmapped at a time (None: all)."""
     size = jax.tree.leaves(starts)[0].shape[0]
