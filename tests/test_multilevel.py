@@ -538,3 +538,14 @@ def test_line_search_trials_at_once_take_the_same_steps_as_backtracking_in_turn(
     np.testing.assert_allclose(at_once.xs[1], in_turn.xs[1], rtol=0, atol=1e-12)
     # Every evaluated trial's lower-level work is counted, so the parallel rounds report more of it.
     assert int(at_once.stats.lower_iterations) > int(in_turn.stats.lower_iterations)
+
+
+def test_exact_top_hessian_reaches_the_same_solution_in_fewer_iterations():
+    # With the tensor terms through the re-solved lower levels, Newton at the top converges quadratically.
+    exact = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top, hessian=DenseHessian(exact=True))))
+    z0 = jnp.full(N_TOP, 0.5)
+    plain = trilevel_fns("banded")["solve"](z0, WARM["banded"], T_PARAMS, TRI_TOLS)
+    fast = jax.jit(exact.solve)(z0, WARM["banded"], T_PARAMS, TRI_TOLS)
+    assert fast.stats.status == Status.CONVERGED and bool(fast.lower_ok)
+    np.testing.assert_allclose(fast.xs[2], plain.xs[2], rtol=0, atol=1e-7)
+    assert int(fast.stats.iterations) < int(plain.stats.iterations), (fast.stats.iterations, plain.stats.iterations)

@@ -98,7 +98,13 @@ class MultilevelProblem:
 
             return tangent
 
-        if getattr(level.hessian, "secant", False):
+        if getattr(level.hessian, "exact", False):
+
+            def system(x, lowers):
+                return level.hessian.exact_system(level.objective, below, x, lowers, uppers, params)
+
+            memory0 = None
+        elif getattr(level.hessian, "secant", False):
 
             def system(x, lowers, memory):
                 tangent = tangent_map(x, lowers)

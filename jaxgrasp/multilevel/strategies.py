@@ -32,6 +32,19 @@ def _directional(fn, uppers, params, d_uppers, d_params):
     return jax.jvp(fn, (uppers, params), (d_uppers, d_params))[1]
 
 
+def _total_gradient(objective, solve_below, lowers):
+    """G(x, uppers, params) = d/dx O(x, lowers*(x, uppers, params), uppers, params), lowers re-solved from `lowers`."""
+
+    def total_gradient(xk, up, pa):
+        def reduced(xk_):
+            low = lowers if solve_below is None else solve_below(xk_, lowers, up, pa)
+            return objective(xk_, low, up, pa)
+
+        return jax.grad(reduced)(xk)
+
+    return total_gradient
+
+
 def clip_eigenvalues(h: jax.Array, rel: float, abs_: float) -> tuple[jax.Array, jax.Array]:
     """Symmetric eigen-decomposition with |lambda| floored at rel*max|lambda| + abs_.
 
@@ -50,6 +63,9 @@ class DenseHessian:
 
     - `eig_rel`, `eig_abs`: eigenvalue floor of the approximate Hessian (regularisation where it is not
       positive definite).
+    - `exact`: use the exact total Hessian instead (second derivatives through the re-solved lower levels,
+      tensor terms included; `exact_system`), floored the same way: quadratic convergence near a minimum, at
+      the price of second-order sensitivities of the levels below.
     - `secant`: add a structured secant correction A for the tensor terms the approximation leaves out:
       after each accepted step s with gradient change y, A is updated (Powell's symmetric Broyden update) so
       that (J^T (d^2 O / dz^2) J + A) s = y, and Newton uses the floored magnitudes of the sum. Without it the
@@ -60,6 +76,7 @@ class DenseHessian:
     eig_rel: float = 1e-8
     eig_abs: float = 1e-9
     secant: bool = False
+    exact: bool = False
 
     def initial_memory(self, x: jax.Array):
         """Secant state: previous iterate, its gradient, the correction A, and whether they are set."""
@@ -77,6 +94,14 @@ class DenseHessian:
         psb = (jnp.outer(r, s) + jnp.outer(s, r)) / ss - (r @ s) * jnp.outer(s, s) / ss**2
         a = a + jnp.where(update, psb, 0.0)
         return g, self.direction(h + a, g), (x, g, a, jnp.bool_(True))
+
+    def exact_system(self, objective: Objective, solve_below, x, lowers, uppers, params):
+        """Gradient and direction from the exact total Hessian; `solve_below(x, warm, uppers, params)` re-solves
+        the levels below (warm-started from the converged `lowers`, so it returns them at once)."""
+        total_gradient = _total_gradient(objective, solve_below, lowers)
+        g = total_gradient(x, uppers, params)
+        h = jax.jacfwd(total_gradient)(x, uppers, params)
+        return g, self.direction(h, g)
 
     def newton_system(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
         """Gradient and direction; `lower_tangent(dx)` gives d(lower solutions) along dx (None: no lowers)."""
@@ -105,14 +130,7 @@ class DenseHessian:
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""
-
-        def total_gradient(xk, up, pa):
-            def reduced(xk_):
-                low = lowers if solve_below is None else solve_below(xk_, lowers, up, pa)
-                return objective(xk_, low, up, pa)
-
-            return jax.grad(reduced)(xk)
-
+        total_gradient = _total_gradient(objective, solve_below, lowers)
         hess = jax.jacfwd(total_gradient)(x, uppers, params)
         rhs = _directional(lambda up, pa: total_gradient(x, up, pa), uppers, params, d_uppers, d_params)
         return -jnp.linalg.solve(hess, rhs)

@@ -175,7 +175,7 @@ class PlannerLevels:
                 ),
                 Level(
                     self.grasp_objective,
-                    DenseHessian(secant=options.secant),
+                    DenseHessian(secant=options.secant, exact=options.exact_hessian),
                     NewtonOptions(
                         max_steps=options.max_iterations,
                         objective_rtol=options.objective_rtol,

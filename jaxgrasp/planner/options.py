@@ -48,6 +48,7 @@ class PlanOptions:
     max_motion_iterations: int = 40
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
+    exact_hessian: bool = False  # top level: the exact total Hessian (tensor terms included) instead
     line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
     seed: int = 0  # multi-start perturbations
 
@@ -66,7 +67,7 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
                 static[key] = float(value)
-            elif key == "secant":
+            elif key in ("secant", "exact_hessian"):
                 if not isinstance(value, bool):
                     raise SceneError(f"{where}.{key} = {value!r}: expected true or false")
                 static[key] = value
