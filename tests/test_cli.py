@@ -134,4 +134,3 @@ def test_check_rejects_zero_line_search_trials(capsys, tmp_path):
     path.write_text(SCENE.format(steps=8, solver="[solver]\nline_search_trials = 0\n"))
     assert main(["check", str(path)]) == 2
     assert "solver.line_search_trials = 0: expected an integer >= 1" in _error_line(capsys)
-

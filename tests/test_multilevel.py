@@ -11,6 +11,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxgrasp.multilevel import (
     BandedBlocks,
@@ -332,13 +333,14 @@ def test_block_diagonal_hessian_matches_dense():
     np.testing.assert_allclose(t_b, t_d, rtol=1e-10)
 
 
-def test_secant_correction_reaches_the_same_solution_in_fewer_iterations():
-    # The paper's approximation leaves out the lower maps' curvature, so its top level converges linearly;
-    # the structured secant correction restores fast convergence without changing the solution.
-    secant = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top, hessian=DenseHessian(secant=True))))
+@pytest.mark.parametrize("hessian", [DenseHessian(secant=True), DenseHessian(exact=True)], ids=["secant", "exact"])
+def test_better_top_hessians_reach_the_same_solution_in_fewer_iterations(hessian):
+    # The paper's approximation leaves out the lower maps' curvature, so its top level converges linearly; the
+    # structured secant correction, or the exact total Hessian, restores fast convergence to the same solution.
+    better = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top, hessian=hessian)))
     z0 = jnp.full(N_TOP, 0.5)
     plain = trilevel_fns("banded")["solve"](z0, WARM["banded"], T_PARAMS, TRI_TOLS)
-    fast = jax.jit(secant.solve)(z0, WARM["banded"], T_PARAMS, TRI_TOLS)
+    fast = jax.jit(better.solve)(z0, WARM["banded"], T_PARAMS, TRI_TOLS)
     assert fast.stats.status == Status.CONVERGED and bool(fast.lower_ok)
     np.testing.assert_allclose(fast.xs[2], plain.xs[2], rtol=0, atol=1e-7)
     assert int(fast.stats.iterations) < int(plain.stats.iterations), (fast.stats.iterations, plain.stats.iterations)
@@ -538,14 +540,3 @@ def test_line_search_trials_at_once_take_the_same_steps_as_backtracking_in_turn(
     np.testing.assert_allclose(at_once.xs[1], in_turn.xs[1], rtol=0, atol=1e-12)
     # Every evaluated trial's lower-level work is counted, so the parallel rounds report more of it.
     assert int(at_once.stats.lower_iterations) > int(in_turn.stats.lower_iterations)
-
-
-def test_exact_top_hessian_reaches_the_same_solution_in_fewer_iterations():
-    # With the tensor terms through the re-solved lower levels, Newton at the top converges quadratically.
-    exact = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top, hessian=DenseHessian(exact=True))))
-    z0 = jnp.full(N_TOP, 0.5)
-    plain = trilevel_fns("banded")["solve"](z0, WARM["banded"], T_PARAMS, TRI_TOLS)
-    fast = jax.jit(exact.solve)(z0, WARM["banded"], T_PARAMS, TRI_TOLS)
-    assert fast.stats.status == Status.CONVERGED and bool(fast.lower_ok)
-    np.testing.assert_allclose(fast.xs[2], plain.xs[2], rtol=0, atol=1e-7)
-    assert int(fast.stats.iterations) < int(plain.stats.iterations), (fast.stats.iterations, plain.stats.iterations)
