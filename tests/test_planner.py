@@ -2,6 +2,8 @@
 blocked-centre scene, multi-start batching, and infeasible targets. All scenes here share one layout (one
 block, one obstacle sphere, n = 12) so that the solve compiles once for the whole module."""
 
+import types
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,7 +11,7 @@ import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions
 from jaxgrasp.planner.aot import compiled
-from jaxgrasp.planner.starts import default_chunk, map_starts
+from jaxgrasp.planner.starts import default_chunk, default_line_search_trials, map_starts
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -124,8 +126,11 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
-def test_cpu_solves_starts_in_turn():
+def test_cpu_solves_starts_in_turn_and_tries_one_step_per_round():
     assert default_chunk(jax.devices("cpu")) == 1
+    assert default_line_search_trials(jax.devices("cpu")) == 1
+    assert default_line_search_trials([types.SimpleNamespace(platform="gpu")]) == 8
+    assert PlanningProblem(ur5_scene()).options.line_search_trials == 1  # the scene sets none: the CPU's
 
 
 def test_vmap_of_starts_equals_single_solves():

@@ -20,6 +20,7 @@ from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
 from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
+from .starts import default_line_search_trials
 
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
@@ -43,6 +44,8 @@ class PlanningProblem:
     def __init__(self, scene: Scene | str, options: PlanOptions | None = None):
         self.scene = load_scene(scene) if isinstance(scene, str) else scene
         base = PlanOptions.from_dict(self.scene.solver) if self.scene.solver else PlanOptions()
+        if "line_search_trials" not in self.scene.solver:  # the device's default where the scene sets none
+            base = base.replace(line_search_trials=default_line_search_trials(jax.devices()))
         self.options = options if options is not None else base
         self.robot = load_robot(self.scene.robot)
         self.layout, self.arrays = build_problem(self.scene, self.robot, self.options)

@@ -19,7 +19,8 @@ def default_chunk(devices: list) -> int | None:
 
 
 def default_line_search_trials(devices: list) -> int:
-    """Top-level step sizes tried at once per line-search round: 8 on an accelerator, 1 on a CPU.
+    """Top-level step sizes tried at once per line-search round where a scene sets none (plans and benches):
+    8 on an accelerator, 1 on a CPU.
 
     On an accelerator a round of 8 trials costs about one trial's latency, and fewer rounds mean fewer lockstep
     lower-level solves (measured on an H200: one start 1.17 s against 2.13 s, 64 starts 13 s against over 110 s).
