@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         "--line-search-trials",
         type=int,
         default=None,
-        help="top-level step sizes evaluated at once per line-search round (default: the scene's, else 1)",
+        help="top-level step sizes per line-search round (default: the scene's, else 8 on a GPU, 1 on a CPU)",
     )
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)

@@ -12,10 +12,10 @@ import jax.numpy as jnp
 from tqdm import tqdm
 
 from ..errors import JaxgraspError
-from ..planner import PlanningProblem, PlanOptions
+from ..planner import PlanningProblem, scene_options
 from ..planner.batch import solve_starts
 from ..planner.precision import reachable_tolerances
-from ..planner.starts import default_chunk, default_line_search_trials
+from ..planner.starts import default_chunk
 from ..scene import Scene
 from . import records
 from .suite import pad_obstacles
@@ -70,8 +70,8 @@ def run_bench(
     with tqdm(total=len(batches), desc="bench", unit="batch", disable=None) as bar:
         for scene in scenes:
             problem = None
+            trials = line_search_trials(scene, settings)
             for k in settings.starts:
-                trials = line_search_trials(scene, settings)
                 key = records.batch_key(
                     dict(context, scene=scene.name, K=k, steps=scene.steps, line_search_trials=trials)
                 )
@@ -98,21 +98,20 @@ def run_bench(
 
 
 def line_search_trials(scene: Scene, settings: BenchSettings) -> int:
-    """The top level's line-search trials per round for a scene: the settings', the scene's, or the device default."""
+    """The top level's line-search trials per round for a scene: the settings', else the scene's options'."""
     if settings.line_search_trials is not None:
         return settings.line_search_trials
-    if "line_search_trials" in scene.solver:
-        return PlanOptions.from_dict(scene.solver).line_search_trials  # validated like every solver option
-    return default_line_search_trials(jax.devices())
+    return scene_options(scene).line_search_trials
 
 
 def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
     """The problem `jaxgrasp bench` solves for a scene: its solver table, the settings' overrides, and
     tolerances the current float precision can reach."""
-    options = PlanOptions.from_dict(scene.solver)
+    options = scene_options(scene)
     if settings.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=settings.max_iterations)
-    options = dataclasses.replace(options, line_search_trials=line_search_trials(scene, settings))
+    if settings.line_search_trials is not None:
+        options = dataclasses.replace(options, line_search_trials=settings.line_search_trials)
     weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
     return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
 

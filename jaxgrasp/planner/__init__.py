@@ -8,5 +8,6 @@ from .plan import PlanningProblem as PlanningProblem
 from .plan import block_trajectories as block_trajectories
 from .plan import plan as plan
 from .plan import replan as replan
+from .plan import scene_options as scene_options
 from .precision import reachable_tolerances as reachable_tolerances
 from .result import PlanResult as PlanResult

@@ -34,6 +34,14 @@ def _levels(robot: Robot, layout: Layout) -> PlannerLevels:
     return _LEVELS[key]
 
 
+def scene_options(scene: Scene) -> PlanOptions:
+    """A scene's planner options: its `[solver]` table, and the device's defaults for what the table leaves out."""
+    options = PlanOptions.from_dict(scene.solver)
+    if "line_search_trials" not in scene.solver:
+        options = options.replace(line_search_trials=default_line_search_trials(jax.devices()))
+    return options
+
+
 class PlanningProblem:
     """A scene analysed for planning: layout, arrays and the three levels.
 
@@ -43,10 +51,7 @@ class PlanningProblem:
 
     def __init__(self, scene: Scene | str, options: PlanOptions | None = None):
         self.scene = load_scene(scene) if isinstance(scene, str) else scene
-        base = PlanOptions.from_dict(self.scene.solver) if self.scene.solver else PlanOptions()
-        if "line_search_trials" not in self.scene.solver:  # the device's default where the scene sets none
-            base = base.replace(line_search_trials=default_line_search_trials(jax.devices()))
-        self.options = options if options is not None else base
+        self.options = options if options is not None else scene_options(self.scene)
         self.robot = load_robot(self.scene.robot)
         self.layout, self.arrays = build_problem(self.scene, self.robot, self.options)
         self.levels = _levels(self.robot, self.layout)
