@@ -1,12 +1,13 @@
 """Where a multi-start batch spends its time: device busy time, kernel launches and the costliest kernels.
 
-For each K (and each top-level `line_search_trials` m) the batch is compiled and solved once, then solved
-again under `jax.profiler.trace`; the Perfetto trace is read back and summarised per top-level iteration of
+For each K, top-level `line_search_trials` m and motion solver, the batch is compiled and solved once, then
+solved again under `jax.profiler.trace`; the Perfetto trace is read back and summarised per top-level iteration of
 the slowest start (the loop count the batch runs in lockstep). `--max-iterations` keeps the trace small. A
 device busy time far below the wall time means the solve is bound by launch latency and loop control, not
 by arithmetic.
 
-    python3 benchmarks/profile_starts.py --platform gpu --dtype float32 --starts 1 64 --line-search-trials 1 4
+    python3 benchmarks/profile_starts.py --platform gpu --dtype float32 --starts 1 64 --line-search-trials 8 \
+        --motion-solver banded dense
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import collections
 import gzip
+import itertools
 import json
 import tempfile
 import time
@@ -79,6 +81,7 @@ def main() -> None:
     parser.add_argument("--scene", default="ur5_pick_place", help="bundled scene name or .toml path")
     parser.add_argument("--starts", type=int, nargs="+", default=[1, 64])
     parser.add_argument("--line-search-trials", type=int, nargs="+", default=[1])
+    parser.add_argument("--motion-solver", nargs="+", choices=("banded", "dense"), default=["banded"])
     parser.add_argument("--dtype", choices=("float32", "float64"), default="float32")
     parser.add_argument("--platform", choices=("cpu", "gpu"), default=None)
     parser.add_argument("--steps", type=int, default=None, help="n (default: the scene's own)")
@@ -100,14 +103,16 @@ def main() -> None:
     if args.steps is not None:
         scene = with_steps(scene, args.steps)
     rows = []
-    for m in args.line_search_trials:
-        settings = BenchSettings(tuple(args.starts), max_iterations=args.max_iterations, line_search_trials=m)
+    for m, solver in itertools.product(args.line_search_trials, args.motion_solver):
+        settings = BenchSettings(
+            tuple(args.starts), max_iterations=args.max_iterations, line_search_trials=m, motion_solver=solver
+        )
         problem = bench_problem(scene, settings)
         for k in args.starts:
-            row = dict(line_search_trials=m, **profile(problem, k, args.top))
+            row = dict(line_search_trials=m, motion_solver=solver, **profile(problem, k, args.top))
             rows.append(row)
             print(
-                f"m={m} K={k}: solve {row['solve_s']:.3f} s (compile {row['compile_s']:.1f} s), device busy "
+                f"m={m} {solver} K={k}: solve {row['solve_s']:.3f} s (compile {row['compile_s']:.1f} s), device busy "
                 f"{row['device_busy_s']:.3f} s of {row['wall_traced_s']:.3f} s traced, {row['kernels']} kernels "
                 f"({row['kernels_per_iteration']:.0f} per top-level iteration, {row['top_iterations_max']} "
                 f"iterations), {row['successes']}/{k} succeeded, best objective {min(row['objectives']):.7g}",

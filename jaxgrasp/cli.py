@@ -164,6 +164,7 @@ def _bench(args) -> int:
         resume=args.resume,
         chunk="auto" if args.chunk is None else (args.chunk or None),
         line_search_trials=args.line_search_trials,
+        motion_solver=args.motion_solver,
     )
     out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)
@@ -221,6 +222,13 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="top-level step sizes per line-search round (default: the scene's, else 8 on a GPU, 1 on a CPU)",
+    )
+    p.add_argument(
+        "--motion-solver",
+        choices=("banded", "dense"),
+        default=None,
+        help="motion level's Newton systems: block scans or one dense Cholesky "
+        "(default: the scene's, else dense on a GPU, banded on a CPU)",
     )
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)

@@ -82,7 +82,8 @@ def test_results_lines_and_summaries_parse(unsharded):
     for line in lines:
         assert line["K"] == K and line["steps"] == 8 and line["dtype"] == "float64"
         assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
-        assert line["line_search_trials"] == 1  # the CPU default: every extra trial costs there
+        # The CPU defaults: every extra trial costs there, and the banded scans do the least work.
+        assert (line["line_search_trials"], line["motion_solver"]) == (1, "banded")
         assert line["success"] == (line["status"] == "converged")
         assert line["status"] in {line["solver_status"], "infeasible"}
         assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}
@@ -155,6 +156,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--starts", "x"], "argument --starts: invalid int value: 'x'"),
         (["--steps", "3"], "--steps 3: expected integers >= 4"),
         (["--line-search-trials", "0"], "--line-search-trials 0: expected integers >= 1"),
+        (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
         (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
         (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),
         (["--scenes", "nosuch"], "--scenes 'nosuch': expected a bundled scene (ur5_blocked_center, ur5_pick_place"),

@@ -129,8 +129,15 @@ def test_console_script_error_has_no_traceback():
     # stdout is not checked: mujoco.mjx prints "Failed to import warp" there when warp is absent
 
 
-def test_check_rejects_zero_line_search_trials(capsys, tmp_path):
+@pytest.mark.parametrize(
+    "solver, message",
+    [
+        ("line_search_trials = 0", "solver.line_search_trials = 0: expected an integer >= 1"),
+        ('motion_solver = "sparse"', 'solver.motion_solver = \'sparse\': expected "banded" or "dense"'),
+    ],
+)
+def test_check_rejects_bad_solver_settings(capsys, tmp_path, solver, message):
     path = tmp_path / "tiny.toml"
-    path.write_text(SCENE.format(steps=8, solver="[solver]\nline_search_trials = 0\n"))
+    path.write_text(SCENE.format(steps=8, solver=f"[solver]\n{solver}\n"))
     assert main(["check", str(path)]) == 2
-    assert "solver.line_search_trials = 0: expected an integer >= 1" in _error_line(capsys)
+    assert message in _error_line(capsys)

@@ -224,10 +224,18 @@ def top(z, lowers, uppers, params):
 
 DENSE_TRI = MultilevelProblem((Level(bottom_dense), Level(middle), Level(top)))
 BANDED_BOTTOM = Level(bottom_banded, hessian=BandedHessian(bottom_blocks))
-BANDED_TRI = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top)))
+TRILEVELS = {
+    "dense": DENSE_TRI,
+    "banded": MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top))),
+    # The same blocks, solved by one dense Cholesky of the assembled matrix (the accelerator default).
+    "banded-dense": MultilevelProblem(
+        (Level(bottom_banded, hessian=BandedHessian(bottom_blocks, dense=True)), Level(middle), Level(top))
+    ),
+}
 WARM = {
     "dense": (jnp.zeros(N_BOT), jnp.zeros(N_MID)),
     "banded": (jnp.zeros((N_STEPS, DIM)), jnp.zeros(N_MID)),
+    "banded-dense": (jnp.zeros((N_STEPS, DIM)), jnp.zeros(N_MID)),
 }
 TOP_POINTS = list(0.8 * np.random.default_rng(3).normal(size=(3, N_TOP)))
 
@@ -241,7 +249,7 @@ def trilevel_fns(kind: str):
     - "grad": jax.grad of F.
     - "solve": the whole stack.
     """
-    problem = DENSE_TRI if kind == "dense" else BANDED_TRI
+    problem = TRILEVELS[kind]
     warm = WARM[kind]
 
     def reduced(z):
@@ -280,7 +288,8 @@ def test_trilevel_total_gradient_and_sensitivities_match_finite_differences():
         assert rel_err(dy, y_fd) < 1e-6
 
 
-def test_banded_bottom_level_matches_dense():
+@pytest.mark.parametrize("kind", ["banded", "banded-dense"])
+def test_banded_bottom_level_matches_dense(kind):
     X = jnp.asarray(np.random.default_rng(4).normal(size=(N_STEPS, DIM)))
     y, z = jnp.ones(N_MID), jnp.asarray(TOP_POINTS[0])
     # The hand-written blocks are the exact Hessian (autodiff on the flattened variable).
@@ -292,8 +301,8 @@ def test_banded_bottom_level_matches_dense():
     # solutions equal its lower variables and the dense total gradient vanishes to the top
     # tolerance, so the dense solution is one Newton step of size ~|dF/dz| / lambda_min ~ 1e-8
     # away. (A dense solve for the same check would cost ~12 s more of compilation.)
-    dense, banded = trilevel_fns("dense"), trilevel_fns("banded")
-    sol = banded["solve"](jnp.full(N_TOP, 0.5), WARM["banded"], T_PARAMS, TRI_TOLS)
+    dense, banded = trilevel_fns("dense"), trilevel_fns(kind)
+    sol = banded["solve"](jnp.full(N_TOP, 0.5), WARM[kind], T_PARAMS, TRI_TOLS)
     assert sol.stats.status == Status.CONVERGED and bool(sol.lower_ok)
     assert sol.stats.grad_norm <= TRI_TOLS[2]
     assert sol.xs[0].shape == (N_STEPS, DIM)

@@ -11,7 +11,7 @@ import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions
 from jaxgrasp.planner.aot import compiled
-from jaxgrasp.planner.starts import default_chunk, default_line_search_trials, map_starts
+from jaxgrasp.planner.starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -126,11 +126,12 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
-def test_cpu_solves_starts_in_turn_and_tries_one_step_per_round():
-    assert default_chunk(jax.devices("cpu")) == 1
-    assert default_line_search_trials(jax.devices("cpu")) == 1
-    assert default_line_search_trials([types.SimpleNamespace(platform="gpu")]) == 8
-    assert PlanningProblem(ur5_scene()).options.line_search_trials == 1  # the scene sets none: the CPU's
+def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_dense():
+    cpu, gpu = jax.devices("cpu"), [types.SimpleNamespace(platform="gpu")]
+    assert (default_chunk(cpu), default_line_search_trials(cpu), default_motion_solver(cpu)) == (1, 1, "banded")
+    assert (default_chunk(gpu), default_line_search_trials(gpu), default_motion_solver(gpu)) == (None, 8, "dense")
+    options = PlanningProblem(ur5_scene()).options  # the scene sets neither: the CPU's
+    assert (options.line_search_trials, options.motion_solver) == (1, "banded")
 
 
 def test_vmap_of_starts_equals_single_solves():

@@ -12,7 +12,7 @@ import math
 import os
 from pathlib import Path
 
-SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform", "line_search_trials")
+SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform", "line_search_trials", "motion_solver")
 
 
 def batch_key(line: dict) -> tuple:

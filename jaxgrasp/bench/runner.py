@@ -34,9 +34,10 @@ class BenchSettings:
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
     chunk: int | None | str = "auto"  # starts vmapped together per device (planner.batch.solve_starts)
-    # Top level's step sizes per line-search round; None: the scene's own, or default_line_search_trials
-    # where the scene sets none.
-    line_search_trials: int | None = None
+    # Solver settings that change results; None: the scene's own, or the device's default where it sets none
+    # (planner.scene_options).
+    line_search_trials: int | None = None  # top level's step sizes per line-search round
+    motion_solver: str | None = None  # "banded" or "dense"
     resume: bool = False
 
 
@@ -70,11 +71,9 @@ def run_bench(
     with tqdm(total=len(batches), desc="bench", unit="batch", disable=None) as bar:
         for scene in scenes:
             problem = None
-            trials = line_search_trials(scene, settings)
+            solver = solver_settings(scene, settings)
             for k in settings.starts:
-                key = records.batch_key(
-                    dict(context, scene=scene.name, K=k, steps=scene.steps, line_search_trials=trials)
-                )
+                key = records.batch_key(dict(context, scene=scene.name, K=k, steps=scene.steps, **solver))
                 if key not in done:
                     problem = problem or bench_problem(pad_obstacles(scene, pad_to), settings)
                     lines = _batch_lines(problem, scene, k, settings, context)
@@ -87,9 +86,7 @@ def run_bench(
                     )
                 bar.update()
     wanted = {
-        records.batch_key(
-            dict(context, scene=s.name, K=k, steps=s.steps, line_search_trials=line_search_trials(s, settings))
-        )
+        records.batch_key(dict(context, scene=s.name, K=k, steps=s.steps, **solver_settings(s, settings)))
         for s, k in batches
     }
     lines = [line for line in kept if records.batch_key(line) in wanted]
@@ -97,21 +94,24 @@ def run_bench(
     return write_summary(out, lines, settings_out)
 
 
-def line_search_trials(scene: Scene, settings: BenchSettings) -> int:
-    """The top level's line-search trials per round for a scene: the settings', else the scene's options'."""
-    if settings.line_search_trials is not None:
-        return settings.line_search_trials
-    return scene_options(scene).line_search_trials
+SOLVER_SETTINGS = ("line_search_trials", "motion_solver")
+
+
+def solver_settings(scene: Scene, settings: BenchSettings) -> dict:
+    """The solver settings a scene is benched with: the settings' where given, else the scene's options'."""
+    options = scene_options(scene)
+    return {
+        name: getattr(options, name) if getattr(settings, name) is None else getattr(settings, name)
+        for name in SOLVER_SETTINGS
+    }
 
 
 def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
     """The problem `jaxgrasp bench` solves for a scene: its solver table, the settings' overrides, and
     tolerances the current float precision can reach."""
-    options = scene_options(scene)
+    options = dataclasses.replace(scene_options(scene), **solver_settings(scene, settings))
     if settings.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=settings.max_iterations)
-    if settings.line_search_trials is not None:
-        options = dataclasses.replace(options, line_search_trials=settings.line_search_trials)
     weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
     return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
 
@@ -143,7 +143,7 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             solve_s_repeats=timings,
             steps=scene.steps,
             **context,
-            line_search_trials=problem.options.line_search_trials,
+            **{name: getattr(problem.options, name) for name in SOLVER_SETTINGS},
         )
         for i in range(k)
     ]

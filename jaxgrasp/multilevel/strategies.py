@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
-from .banded import BandedBlocks, banded_cholesky, banded_matvec, banded_solve
+from .banded import BandedBlocks, banded_cholesky, banded_matvec, banded_solve, banded_to_dense
 
 Objective = Callable[..., jax.Array]  # objective(x, lowers, uppers, params) -> scalar
 LowerTangent = Callable[[Any], Any]  # dx -> tangent of the lower solutions
@@ -185,35 +185,54 @@ class BandedHessian:
     `blocks(x, uppers, params, exact) -> BandedBlocks`: the exact Hessian of the objective w.r.t. x when
     `exact` is True (used for sensitivities), a positive semi-definite one when False (used for Newton);
     `damping` is added to the diagonal of the latter.
+
+    `dense=False` factors the blocks by a scan over the n block rows: O(n D^3) work, but n steps one after
+    another. `dense=True` assembles the `(n D, n D)` matrix and factors it with one Cholesky: O(n^3 D^3) work in
+    a few large kernels, which is faster where kernel launches, not arithmetic, bound the time (a GPU).
     """
 
     blocks: Callable[[jax.Array, Any, Any, bool], BandedBlocks]
     damping: float = 1e-9
+    dense: bool = False
+
+    def _factor(self, b: BandedBlocks):
+        """A factor of the blocks' matrix (NaN where it is not positive definite), for `_solve`."""
+        return jnp.linalg.cholesky(banded_to_dense(b)) if self.dense else banded_cholesky(b)
+
+    def _solve(self, factor, r: jax.Array) -> jax.Array:
+        if not self.dense:
+            return banded_solve(factor, r)
+        flat = r.reshape(factor.shape[0], -1)
+        y = jax.scipy.linalg.solve_triangular(factor, flat, lower=True)
+        return jax.scipy.linalg.solve_triangular(factor, y, lower=True, trans="T").reshape(r.shape)
+
+    @staticmethod
+    def _finite(factor) -> jax.Array:
+        return jnp.all(jnp.isfinite(factor if isinstance(factor, jax.Array) else factor.diag))
+
+    def _newton_blocks(self, x, uppers, params) -> BandedBlocks:
+        b = self.blocks(x, uppers, params, False)
+        return b._replace(diag=b.diag + self.damping * jnp.eye(x.shape[-1], dtype=x.dtype))
 
     def newton_system(self, objective, lower_tangent, x, lowers, uppers, params):
         assert lower_tangent is None, "BandedHessian is for a level with no levels below it"
         g = jax.grad(objective)(x, lowers, uppers, params)
-        b = self.blocks(x, uppers, params, False)
-        eye = jnp.eye(x.shape[-1], dtype=x.dtype)
-        factor = banded_cholesky(b._replace(diag=b.diag + self.damping * eye))
-        return g, -banded_solve(factor, g)
+        factor = self._factor(self._newton_blocks(x, uppers, params))
+        return g, -self._solve(factor, g)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
         rhs = _directional(grad_x, uppers, params, d_uppers, d_params)
         exact = self.blocks(x, uppers, params, True)
-        exact_factor = banded_cholesky(exact)
+        exact_factor = self._factor(exact)
 
         def positive_semidefinite():
-            b = self.blocks(x, uppers, params, False)
-            eye = jnp.eye(x.shape[-1], dtype=x.dtype)
-            b = b._replace(diag=b.diag + self.damping * eye)
-            return b, banded_cholesky(b)
+            b = self._newton_blocks(x, uppers, params)
+            return b, self._factor(b)
 
         # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration
         # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
-        usable = jnp.all(jnp.isfinite(exact_factor.diag))
-        b, factor = jax.lax.cond(usable, lambda: (exact, exact_factor), positive_semidefinite)
+        b, factor = jax.lax.cond(self._finite(exact_factor), lambda: (exact, exact_factor), positive_semidefinite)
         return -jax.lax.custom_linear_solve(
-            lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: banded_solve(factor, r), symmetric=True
+            lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: self._solve(factor, r), symmetric=True
         )

@@ -162,7 +162,7 @@ class PlannerLevels:
             (
                 Level(
                     self.motion_objective,
-                    BandedHessian(self.motion_blocks),
+                    BandedHessian(self.motion_blocks, dense=options.motion_solver == "dense"),
                     NewtonOptions(max_steps=options.max_motion_iterations),
                     name="motion",
                 ),

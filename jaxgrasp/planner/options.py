@@ -10,6 +10,9 @@ import jax
 
 from ..errors import SceneError
 
+# How the motion level solves its block-banded Newton systems (multilevel.BandedHessian's `dense`).
+MOTION_SOLVERS = ("banded", "dense")
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +53,7 @@ class PlanOptions:
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
     exact_hessian: bool = False  # top level: the exact total Hessian (tensor terms included) instead
     line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
+    motion_solver: str = "banded"  # motion level's Newton systems: "banded" (block scans) or "dense" (one Cholesky)
     seed: int = 0  # multi-start perturbations
 
     @classmethod
@@ -67,6 +71,11 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
                 static[key] = float(value)
+            elif key == "motion_solver":
+                if value not in MOTION_SOLVERS:
+                    choices = " or ".join(f'"{name}"' for name in MOTION_SOLVERS)
+                    raise SceneError(f"{where}.{key} = {value!r}: expected {choices}")
+                static[key] = value
             elif key in ("secant", "exact_hessian"):
                 if not isinstance(value, bool):
                     raise SceneError(f"{where}.{key} = {value!r}: expected true or false")

@@ -20,7 +20,7 @@ from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
 from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
-from .starts import default_line_search_trials
+from .starts import default_line_search_trials, default_motion_solver
 
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
@@ -37,8 +37,11 @@ def _levels(robot: Robot, layout: Layout) -> PlannerLevels:
 def scene_options(scene: Scene) -> PlanOptions:
     """A scene's planner options: its `[solver]` table, and the device's defaults for what the table leaves out."""
     options = PlanOptions.from_dict(scene.solver)
+    devices = jax.devices()
     if "line_search_trials" not in scene.solver:
-        options = options.replace(line_search_trials=default_line_search_trials(jax.devices()))
+        options = options.replace(line_search_trials=default_line_search_trials(devices))
+    if "motion_solver" not in scene.solver:
+        options = options.replace(motion_solver=default_motion_solver(devices))
     return options
 
 

@@ -29,6 +29,16 @@ def default_line_search_trials(devices: list) -> int:
     return 1 if devices[0].platform == "cpu" else 8
 
 
+def default_motion_solver(devices: list) -> str:
+    """The motion level's linear solver where a scene sets none: "dense" on an accelerator, "banded" on a CPU.
+
+    The banded factorisation is a scan over the time steps, O(n D^3) work in n small steps one after another;
+    a CPU core does little else. An accelerator runs those steps at kernel-launch latency, and one dense
+    Cholesky of the (n + 1) D matrix, O(n^3 D^3) work in a few kernels, takes less time there.
+    """
+    return "banded" if devices[0].platform == "cpu" else "dense"
+
+
 def map_starts(solve_one: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
     """`solve_one` over the leading axis of the pytree `starts`, `chunk` starts vmapped at a time (None: all)."""
     size = jax.tree.leaves(starts)[0].shape[0]
