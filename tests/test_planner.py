@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxgrasp import PlanningProblem, PlanOptions
+from jaxgrasp import PlanningProblem, PlanOptions, replan
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
 from jaxgrasp.scene import scene_from_dict
@@ -99,6 +99,16 @@ def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocke
     assert np.all(np.isfinite(optimized.trajectory))
     # The second problem has the same layout and static options: it reuses the first one's executable.
     assert frozen.compile_time_s == 0
+
+
+def test_replan_starts_from_the_previous_plan_and_reuses_its_executable(blocked_results):
+    optimized, _ = blocked_results
+    moved = ur5_scene(obstacle=((0.45, 0.255, 0.075), 0.035), name="blocked")  # the sphere moved 5 mm
+    again = replan(optimized, moved)
+    assert again.compile_time_s == 0  # cold and warm starts are one program
+    assert again.status == "converged", again.status
+    assert again.iterations < optimized.iterations
+    assert abs(again.grasps[0]["x"] - optimized.grasps[0]["x"]) < 0.02
 
 
 @pytest.mark.parametrize("chunk", [None, 1, 2, 5])

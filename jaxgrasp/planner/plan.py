@@ -126,19 +126,24 @@ class PlanningProblem:
 
     def _solve_args(self, starts, x_top0, warm) -> tuple:  # (function, static arguments, traced arguments)
         static, params = (self.levels, self.static_options), (self.arrays, self.weights)
+        dtype = self.arrays.q_home.dtype
+        T, dof = self.layout.num_steps + 1, self.layout.dof
         if warm is not None:
-            warm_start = (
-                jnp.asarray(warm.x_top)[None],
-                jnp.asarray(warm.x_pose)[None],
-                jnp.asarray(warm.trajectory)[None],
-            )
-            return _solve_warm, static, (*params, *warm_start)
-        if x_top0 is None:
-            guesses, offsets = self.start_guesses(starts)
+            guesses = jnp.asarray(warm.x_top)[None]
+            x_pose0 = jnp.asarray(warm.x_pose)[None]
+            x_motion0 = jnp.asarray(warm.trajectory)[None]
+            offsets = jnp.zeros_like(x_motion0)
         else:
-            guesses = jnp.atleast_2d(jnp.asarray(x_top0))
-            offsets = jnp.zeros((guesses.shape[0], self.layout.num_steps + 1, self.layout.dof))
-        return _solve_cold, static, (*params, guesses, offsets.astype(guesses.dtype))
+            if x_top0 is None:
+                guesses, offsets = self.start_guesses(starts)
+            else:
+                guesses = jnp.atleast_2d(jnp.asarray(x_top0))
+                offsets = jnp.zeros((guesses.shape[0], T, dof))
+            home = home_pose(self.layout, self.arrays)
+            x_pose0 = jnp.broadcast_to(home, (guesses.shape[0], *home.shape))
+            x_motion0 = jnp.zeros_like(offsets)  # unused: a cold start joins its solved keyframes
+        starts = tuple(a.astype(dtype) for a in (guesses, x_pose0, x_motion0, offsets))
+        return _solve, static, (*params, *starts, jnp.bool_(warm is not None))
 
     def _result(self, out: SolveOutput, elapsed: float, compile_s: float) -> PlanResult:
         k = out.objective.shape[0]
@@ -238,16 +243,23 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
     return PlanningProblem(scene, options).solve(warm=previous)
 
 
-# -- the vmapped multi-start solves, compiled by `aot.compiled` -------------------------------------------
-def _solve_cold(levels, options, arrays, weights, guesses, offsets):
-    x_pose0 = home_pose(levels.layout, arrays)
-    one = lambda x, o: solve_core(levels, options, arrays, weights, x, x_pose0, None, o)  # noqa: E731
-    return jax.vmap(one)(guesses, offsets)
+# -- the vmapped multi-start solve, compiled by `aot.compiled` --------------------------------------------
+def _solve(levels, options, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm):
+    """Cold and warm starts in one program, so a replan reuses the plan's executable.
 
+    `warm` (traced, shared by all starts) picks the lower levels' start: the given keyframes and trajectory, or
+    (cold) keyframes solved for each grasp guess from `x_pose0`, joined by straight lines plus `offsets`.
+    """
 
-def _solve_warm(levels, options, arrays, weights, x_top0, x_pose0, x_motion0):
-    one = lambda x, p, m: solve_core(levels, options, arrays, weights, x, p, m)  # noqa: E731
-    return jax.vmap(one)(x_top0, x_pose0, x_motion0)
+    def one(x_top, x_pose, x_motion, offset):
+        def cold():
+            motion, pose = lower_warm_start(levels, options, arrays, weights, x_top, x_pose)
+            return motion + jnp.where(arrays.pinned, 0.0, offset), pose
+
+        motion, pose = jax.lax.cond(warm, lambda: (x_motion, x_pose), cold)
+        return solve_core(levels, options, arrays, weights, x_top, pose, motion)
+
+    return jax.vmap(one)(x_top0, x_pose0, x_motion0, offsets)
 
 
 # -- jitted derivative helpers ------------------------------------------------------------------------------
