@@ -121,6 +121,26 @@ def _with_steps(scene, steps: int):
     return with_steps(scene, steps)
 
 
+def _host_devices(jax, requested: int | None) -> None:
+    """As many CPU devices as `requested`, by default one per core (unless XLA_FLAGS sets a count).
+
+    A CPU core solves one start at a time, so the starts use every core only when they are sharded over
+    one device per core.
+    """
+    if requested is None and "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    try:
+        jax.config.update("jax_num_cpu_devices", requested or cores)
+    except RuntimeError:  # JAX has already started in this process (a call from Python): its devices are fixed
+        found = len(jax.devices("cpu"))
+        if requested is not None and found != requested:
+            raise JaxgraspError(
+                f"--host-devices {requested}: JAX has already started here with {found} CPU device(s); "
+                "run jaxgrasp bench in a new process"
+            ) from None
+
+
 def _bench(args) -> int:
     for name, value, least in (
         ("--starts", min(args.starts), 1),
@@ -129,12 +149,14 @@ def _bench(args) -> int:
         ("--steps", args.steps, 4),
         ("--chunk", args.chunk, 0),
         ("--line-search-trials", args.line_search_trials, 1),
+        ("--host-devices", args.host_devices, 1),
     ):
         if value is not None and value < least:
             raise JaxgraspError(f"{name} {value}: expected integers >= {least}")
     import jax
 
-    # Before anything touches a JAX backend (loading a robot does): the platform, then the precision.
+    # Before anything touches a JAX backend (loading a robot does): the CPU devices, the platform, the precision.
+    _host_devices(jax, args.host_devices)
     if args.platform is not None:
         jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
     try:
@@ -222,6 +244,12 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="top-level step sizes per line-search round (default: the scene's, else 8 on a GPU, 1 on a CPU)",
+    )
+    p.add_argument(
+        "--host-devices",
+        type=int,
+        default=None,
+        help="CPU devices to shard the starts over (default: one per core)",
     )
     p.add_argument(
         "--motion-solver",

@@ -71,7 +71,7 @@ def unsharded(args, sharded, tmp_path_factory):
     out = tmp_path_factory.mktemp("unsharded")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("JAXGRASP_CACHE_DIR", "")
-        assert main([*args, "--out", str(out)]) == 0
+        assert main([*args, "--host-devices", "1", "--out", str(out)]) == 0
     return out
 
 
@@ -157,6 +157,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--steps", "3"], "--steps 3: expected integers >= 4"),
         (["--line-search-trials", "0"], "--line-search-trials 0: expected integers >= 1"),
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
+        (["--host-devices", "0"], "--host-devices 0: expected integers >= 1"),
         (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
         (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),
         (["--scenes", "nosuch"], "--scenes 'nosuch': expected a bundled scene (ur5_blocked_center, ur5_pick_place"),
@@ -172,6 +173,16 @@ def test_bad_arguments_exit_2_with_one_line(args, message, capsys, tmp_path):
     assert out == "" and len(err.splitlines()) == 1 and err.startswith("jaxgrasp: error: "), err
     assert message in err
     assert not (tmp_path / "results.jsonl").exists()
+
+
+def test_host_devices_once_jax_has_started_exit_2_with_one_line(capsys, tmp_path):
+    found = len(jax.devices("cpu"))  # starts JAX in this process, if nothing has yet
+    assert _exit_code(["bench", "--host-devices", str(found + 1), "--scenes", "random:1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == (
+        f"jaxgrasp: error: --host-devices {found + 1}: JAX has already started here with {found} CPU device(s); "
+        "run jaxgrasp bench in a new process"
+    )
 
 
 @pytest.mark.skipif(any(d.platform == "gpu" for d in jax.devices()), reason="a GPU is present")

@@ -117,9 +117,11 @@ def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
 
 
 def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: BenchSettings, context: dict):
-    out = solve_starts(problem, k, chunk=settings.chunk)
+    # No more devices than starts: a padded copy of a start would only compete with the real ones.
+    devices = jax.devices()[:k]
+    out = solve_starts(problem, k, devices=devices, chunk=settings.chunk)
     timings = [out.solve_s] + [
-        solve_starts(problem, k, chunk=settings.chunk).solve_s for _ in range(settings.repeats - 1)
+        solve_starts(problem, k, devices=devices, chunk=settings.chunk).solve_s for _ in range(settings.repeats - 1)
     ]
     wall = statistics.median(timings)
     return [
@@ -142,7 +144,7 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             compile_s=out.compile_s,
             solve_s_repeats=timings,
             steps=scene.steps,
-            **context,
+            **dict(context, device_count=len(devices)),
             **{name: getattr(problem.options, name) for name in SOLVER_SETTINGS},
         )
         for i in range(k)
