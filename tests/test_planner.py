@@ -144,7 +144,7 @@ def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_d
     assert (options.line_search_trials, options.motion_solver) == (1, "banded")
 
 
-def test_vmap_of_starts_equals_single_solves():
+def test_batched_starts_equal_single_solves():
     problem = PlanningProblem(ur5_scene())
     guesses, _ = problem.start_guesses(4)
     batched = problem.solve(x_top0=guesses)

@@ -20,7 +20,7 @@ from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
 from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
-from .starts import default_line_search_trials, default_motion_solver
+from .starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
 
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
@@ -108,7 +108,8 @@ class PlanningProblem:
         return jnp.asarray(np.stack(guesses)), jnp.asarray(np.stack(offsets))
 
     def solve(self, starts: int = 1, x_top0: jax.Array | None = None, warm: PlanResult | None = None) -> PlanResult:
-        """Plan with `starts` initial guesses solved at once (vmap); returns the best.
+        """Plan with `starts` initial guesses in one program (vmapped on an accelerator, in turn on a CPU);
+        returns the best.
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
         The result's `compile_time_s` is the ahead-of-time compilation of this batch shape (0 when a problem
@@ -125,7 +126,9 @@ class PlanningProblem:
         return compiled(*self._solve_args(starts, None, warm))[1]
 
     def _solve_args(self, starts, x_top0, warm) -> tuple:  # (function, static arguments, traced arguments)
-        static, params = (self.levels, self.static_options), (self.arrays, self.weights)
+        # Starts vmapped together on an accelerator, in turn on a CPU (`starts.default_chunk`).
+        static = (self.levels, self.static_options, default_chunk(jax.devices()))
+        params = (self.arrays, self.weights)
         dtype = self.arrays.q_home.dtype
         T, dof = self.layout.num_steps + 1, self.layout.dof
         if warm is not None:
@@ -244,14 +247,17 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
 
 
 # -- the vmapped multi-start solve, compiled by `aot.compiled` --------------------------------------------
-def _solve(levels, options, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm):
-    """Cold and warm starts in one program, so a replan reuses the plan's executable.
+def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm):
+    """Cold and warm starts in one program, so a replan reuses the plan's executable; `chunk` starts vmapped at a
+    time (`starts.map_starts`).
 
     `warm` (traced, shared by all starts) picks the lower levels' start: the given keyframes and trajectory, or
     (cold) keyframes solved for each grasp guess from `x_pose0`, joined by straight lines plus `offsets`.
     """
 
-    def one(x_top, x_pose, x_motion, offset):
+    def one(start):
+        x_top, x_pose, x_motion, offset = start
+
         def cold():
             motion, pose = lower_warm_start(levels, options, arrays, weights, x_top, x_pose)
             return motion + jnp.where(arrays.pinned, 0.0, offset), pose
@@ -259,7 +265,7 @@ def _solve(levels, options, arrays, weights, x_top0, x_pose0, x_motion0, offsets
         motion, pose = jax.lax.cond(warm, lambda: (x_motion, x_pose), cold)
         return solve_core(levels, options, arrays, weights, x_top, pose, motion)
 
-    return jax.vmap(one)(x_top0, x_pose0, x_motion0, offsets)
+    return map_starts(one, (x_top0, x_pose0, x_motion0, offsets), chunk)
 
 
 # -- jitted derivative helpers ------------------------------------------------------------------------------
