@@ -145,8 +145,8 @@ class PlanningProblem:
             home = home_pose(self.layout, self.arrays)
             x_pose0 = jnp.broadcast_to(home, (guesses.shape[0], *home.shape))
             x_motion0 = jnp.zeros_like(offsets)  # unused: a cold start joins its solved keyframes
-        starts = tuple(a.astype(dtype) for a in (guesses, x_pose0, x_motion0, offsets))
-        return _solve, static, (*params, *starts, jnp.bool_(warm is not None))
+        start_arrays = tuple(a.astype(dtype) for a in (guesses, x_pose0, x_motion0, offsets))
+        return _solve, static, (*params, *start_arrays, jnp.bool_(warm is not None))
 
     def _result(self, out: SolveOutput, elapsed: float, compile_s: float) -> PlanResult:
         k = out.objective.shape[0]
@@ -246,7 +246,7 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
     return PlanningProblem(scene, options).solve(warm=previous)
 
 
-# -- the vmapped multi-start solve, compiled by `aot.compiled` --------------------------------------------
+# -- the multi-start solve, compiled by `aot.compiled` ----------------------------------------------------
 def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm):
     """Cold and warm starts in one program, so a replan reuses the plan's executable; `chunk` starts vmapped at a
     time (`starts.map_starts`).
