@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from tqdm import tqdm
 
 from ..errors import JaxgraspError
-from ..planner import PlanningProblem, scene_options
+from ..planner import PlanningProblem, PlanOptions, scene_options
 from ..planner.batch import solve_starts
 from ..planner.precision import reachable_tolerances
 from ..planner.starts import default_chunk
@@ -97,21 +97,22 @@ def run_bench(
 SOLVER_SETTINGS = ("line_search_trials", "motion_solver")
 
 
+def _bench_options(scene: Scene, settings: BenchSettings) -> PlanOptions:
+    """The scene's options (device defaults included) with the settings' overrides."""
+    overrides = {name: getattr(settings, name) for name in (*SOLVER_SETTINGS, "max_iterations")}
+    return dataclasses.replace(scene_options(scene), **{k: v for k, v in overrides.items() if v is not None})
+
+
 def solver_settings(scene: Scene, settings: BenchSettings) -> dict:
     """The solver settings a scene is benched with: the settings' where given, else the scene's options'."""
-    options = scene_options(scene)
-    return {
-        name: getattr(options, name) if getattr(settings, name) is None else getattr(settings, name)
-        for name in SOLVER_SETTINGS
-    }
+    options = _bench_options(scene, settings)
+    return {name: getattr(options, name) for name in SOLVER_SETTINGS}
 
 
 def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
     """The problem `jaxgrasp bench` solves for a scene: its solver table, the settings' overrides, and
     tolerances the current float precision can reach."""
-    options = dataclasses.replace(scene_options(scene), **solver_settings(scene, settings))
-    if settings.max_iterations is not None:
-        options = dataclasses.replace(options, max_iterations=settings.max_iterations)
+    options = _bench_options(scene, settings)
     weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
     return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
 

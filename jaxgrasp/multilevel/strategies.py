@@ -206,10 +206,6 @@ class BandedHessian:
         y = jax.scipy.linalg.solve_triangular(factor, flat, lower=True)
         return jax.scipy.linalg.solve_triangular(factor, y, lower=True, trans="T").reshape(r.shape)
 
-    @staticmethod
-    def _finite(factor) -> jax.Array:
-        return jnp.all(jnp.isfinite(factor if isinstance(factor, jax.Array) else factor.diag))
-
     def _newton_blocks(self, x, uppers, params) -> BandedBlocks:
         b = self.blocks(x, uppers, params, False)
         return b._replace(diag=b.diag + self.damping * jnp.eye(x.shape[-1], dtype=x.dtype))
@@ -232,7 +228,8 @@ class BandedHessian:
 
         # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration
         # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
-        b, factor = jax.lax.cond(self._finite(exact_factor), lambda: (exact, exact_factor), positive_semidefinite)
+        usable = jnp.all(jnp.stack([jnp.all(jnp.isfinite(a)) for a in jax.tree.leaves(exact_factor)]))
+        b, factor = jax.lax.cond(usable, lambda: (exact, exact_factor), positive_semidefinite)
         return -jax.lax.custom_linear_solve(
             lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: self._solve(factor, r), symmetric=True
         )
