@@ -187,6 +187,7 @@ def _bench(args) -> int:
         chunk="auto" if args.chunk is None else (args.chunk or None),
         line_search_trials=args.line_search_trials,
         motion_solver=args.motion_solver,
+        batch_loop=args.batch_loop,
     )
     out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)
@@ -257,6 +258,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="motion level's Newton systems: block scans or one dense Cholesky "
         "(default: the scene's, else dense on a GPU, banded on a CPU)",
+    )
+    p.add_argument(
+        "--batch-loop",
+        choices=("flat", "nested"),
+        default=None,
+        help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
+        "(default: the scene's, else flat on a GPU, nested on a CPU)",
     )
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)

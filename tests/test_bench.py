@@ -1,5 +1,6 @@
 """`jaxgrasp bench`: the results files, resuming, a killed run, argument errors, the random suite, float32
-tolerances, and the same results sharded over 4 CPU devices (vmapped per device) as on one (solved in turn).
+tolerances, and the same results sharded over 4 CPU devices (the flat loop per device) as on one (solved in turn,
+nested loops).
 
 Every solve here is one layout (random UR5 tasks at n = 8, obstacles padded) with K = 4 and two top-level
 iterations, so the in-process solve compiles once. The 4-device run is a subprocess (the device count is
@@ -55,7 +56,8 @@ def sharded(args, tmp_path_factory):
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"  # keeps conftest's
     with (out / "log.txt").open("w") as log:
         proc = subprocess.Popen(
-            [*CLI, *args, "--platform", "cpu", "--chunk", "0", "--out", str(out)],  # vmapped shards
+            # Each shard's starts by the flat loop; the reference solves them one by one in nested loops.
+            [*CLI, *args, "--platform", "cpu", "--chunk", "0", "--batch-loop", "flat", "--out", str(out)],
             env=dict(os.environ, XLA_FLAGS=flags, JAXGRASP_CACHE_DIR=""),
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -83,7 +85,7 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert line["K"] == K and line["steps"] == 8 and line["dtype"] == "float64"
         assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
         # The CPU defaults: every extra trial costs there, and the banded scans do the least work.
-        assert (line["line_search_trials"], line["motion_solver"]) == (1, "banded")
+        assert (line["line_search_trials"], line["motion_solver"], line["batch_loop"]) == (1, "banded", "nested")
         assert line["success"] == (line["status"] == "converged")
         assert line["status"] in {line["solver_status"], "infeasible"}
         assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}
@@ -157,6 +159,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--steps", "3"], "--steps 3: expected integers >= 4"),
         (["--line-search-trials", "0"], "--line-search-trials 0: expected integers >= 1"),
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
+        (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
         (["--host-devices", "0"], "--host-devices 0: expected integers >= 1"),
         (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
         (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),
@@ -204,6 +207,7 @@ def test_sharded_over_4_devices_matches_one_device(sharded, unsharded):
     lines, reference = _lines(out), _lines(unsharded)
     assert {line["device_count"] for line in lines} == {4}
     assert {line["chunk"] for line in lines} == {None} and {r["chunk"] for r in reference} == {1}
+    assert {line["batch_loop"] for line in lines} == {"flat"} and {r["batch_loop"] for r in reference} == {"nested"}
     assert [(line["scene"], line["start"]) for line in lines] == [(r["scene"], r["start"]) for r in reference]
     # Each start is the same computation on either device layout.
     np.testing.assert_allclose([line["objective"] for line in lines], [r["objective"] for r in reference], rtol=1e-9)

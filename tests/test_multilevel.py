@@ -26,6 +26,7 @@ from jaxgrasp.multilevel import (
     banded_matvec,
     banded_solve,
     banded_to_dense,
+    solve_flat,
 )
 
 
@@ -549,3 +550,56 @@ def test_line_search_trials_at_once_take_the_same_steps_as_backtracking_in_turn(
     np.testing.assert_allclose(at_once.xs[1], in_turn.xs[1], rtol=0, atol=1e-12)
     # Every evaluated trial's lower-level work is counted, so the parallel rounds report more of it.
     assert int(at_once.stats.lower_iterations) > int(in_turn.stats.lower_iterations)
+
+
+# -- 10. the flat loop over a batch of starts ----------------------------------------------------
+
+
+def independent_middle(y, lowers, uppers, params):
+    """A middle level that does not read the bottom (uses_lower=False), with several local minima."""
+    (z,) = uppers
+    return 0.5 * jnp.sum((y - T_R @ z) ** 2) + 0.05 * jnp.sum(y**4) + 0.3 * jnp.sum(jnp.cos(3.0 * y))
+
+
+def flat_stack(top_options: NewtonOptions, top_hessian: DenseHessian) -> MultilevelProblem:
+    return MultilevelProblem(
+        (
+            BANDED_BOTTOM,
+            Level(independent_middle, uses_lower=False, options=NewtonOptions(max_steps=30)),
+            Level(top, hessian=top_hessian, options=top_options),
+        )
+    )
+
+
+@pytest.mark.parametrize(
+    "top_options, top_hessian",
+    [
+        (NewtonOptions(max_steps=40), DenseHessian()),
+        (NewtonOptions(max_steps=40, line_search_trials=3, objective_rtol=1e-9), DenseHessian()),
+        (NewtonOptions(max_steps=6), DenseHessian(secant=True)),  # a cap that stops some starts early
+    ],
+    ids=["backtracking", "trials-rtol", "secant-capped"],
+)
+def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_options, top_hessian):
+    # Starts that converge, fail their line search or hit the cap at different iterations: each start in the
+    # flat loop must take the iterates, statuses and lower-level work of its own nested solve.
+    problem = flat_stack(top_options, top_hessian)
+    tols = (1e-12, 1e-11, 1e-8)
+    starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
+    warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
+    nested = jax.jit(jax.vmap(problem.solve, in_axes=(0, 0, None, None)))(starts, warm, T_PARAMS, tols)
+    flat = jax.jit(solve_flat, static_argnums=0)(problem, starts, warm, T_PARAMS, tols)
+    for name in ("status", "iterations", "lower_iterations"):
+        np.testing.assert_array_equal(getattr(flat.stats, name), getattr(nested.stats, name), err_msg=name)
+    np.testing.assert_array_equal(flat.lower_ok, nested.lower_ok)
+    for xf, xn in zip(flat.xs, nested.xs, strict=True):
+        np.testing.assert_allclose(xf, xn, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(flat.stats.history.objective, nested.stats.history.objective, rtol=1e-12)
+    np.testing.assert_allclose(flat.stats.history.step_size, nested.stats.history.step_size, rtol=0, atol=0)
+    if top_options.max_steps > 6:
+        assert len(set(np.asarray(nested.stats.iterations).tolist())) > 1  # the starts stop at different iterations
+
+
+def test_flat_loop_refuses_a_middle_level_that_reads_the_levels_below():
+    with pytest.raises(ValueError, match=r"level 1 .*uses_lower=True"):
+        solve_flat(DENSE_TRI, jnp.zeros((2, N_TOP)), (jnp.zeros((2, N_BOT)), jnp.zeros((2, N_MID))), T_PARAMS, TRI_TOLS)

@@ -11,7 +11,13 @@ import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions, replan
 from jaxgrasp.planner.aot import compiled
-from jaxgrasp.planner.starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
+from jaxgrasp.planner.starts import (
+    default_batch_loop,
+    default_chunk,
+    default_line_search_trials,
+    default_motion_solver,
+    map_starts,
+)
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -121,7 +127,7 @@ def test_map_starts_covers_every_start_in_order(chunk):
         )[1]
 
     starts = jnp.array([1, 6, 7, 12, 27])
-    np.testing.assert_array_equal(map_starts(collatz_steps, starts, chunk), [0, 8, 16, 9, 111])
+    np.testing.assert_array_equal(map_starts(jax.vmap(collatz_steps), starts, chunk), [0, 8, 16, 9, 111])
 
 
 def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
@@ -136,12 +142,13 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
-def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_dense():
+def test_device_defaults_cpu_in_turn_one_trial_banded_nested_gpu_batched_eight_trials_dense_flat():
     cpu, gpu = jax.devices("cpu"), [types.SimpleNamespace(platform="gpu")]
-    assert (default_chunk(cpu), default_line_search_trials(cpu), default_motion_solver(cpu)) == (1, 1, "banded")
-    assert (default_chunk(gpu), default_line_search_trials(gpu), default_motion_solver(gpu)) == (None, 8, "dense")
-    options = PlanningProblem(ur5_scene()).options  # the scene sets neither: the CPU's
-    assert (options.line_search_trials, options.motion_solver) == (1, "banded")
+    defaults = (default_chunk, default_line_search_trials, default_motion_solver, default_batch_loop)
+    assert tuple(f(cpu) for f in defaults) == (1, 1, "banded", "nested")
+    assert tuple(f(gpu) for f in defaults) == (None, 8, "dense", "flat")
+    options = PlanningProblem(ur5_scene()).options  # the scene sets none: the CPU's
+    assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "nested")
 
 
 def test_batched_starts_equal_single_solves():

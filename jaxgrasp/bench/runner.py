@@ -38,6 +38,7 @@ class BenchSettings:
     # (planner.scene_options).
     line_search_trials: int | None = None  # top level's step sizes per line-search round
     motion_solver: str | None = None  # "banded" or "dense"
+    batch_loop: str | None = None  # "flat" or "nested"
     resume: bool = False
 
 
@@ -94,7 +95,7 @@ def run_bench(
     return write_summary(out, lines, settings_out)
 
 
-SOLVER_SETTINGS = ("line_search_trials", "motion_solver")
+SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "batch_loop")
 
 
 def _bench_options(scene: Scene, settings: BenchSettings) -> PlanOptions:

@@ -5,6 +5,7 @@ from .banded import banded_cholesky as banded_cholesky
 from .banded import banded_matvec as banded_matvec
 from .banded import banded_solve as banded_solve
 from .banded import banded_to_dense as banded_to_dense
+from .flat import solve_flat as solve_flat
 from .levels import Level as Level
 from .levels import MultilevelProblem as MultilevelProblem
 from .levels import Solution as Solution

@@ -77,8 +77,9 @@ class MultilevelProblem:
         ok = stats.status == Status.CONVERGED
         return (*lows, x), LowerReport(ok, stats.iterations + stats.lower_iterations)
 
-    def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols):
-        """Minimise level k from x0 (lower levels re-solved). Returns (x_k, lowers, stats)."""
+    def newton_functions(self, k: int, x0, uppers, params, tols):
+        """Level k's Newton loop pieces for fixed uppers: `value_fn(x, lowers_warm) -> (f, lowers, report)`,
+        `system(x, lowers[, memory]) -> (g, d[, memory])` and the initial memory (None without a secant)."""
         level = self.levels[k]
         below = self._below_fn(k, tols) if (k > 0 and level.uses_lower) else None
 
@@ -103,21 +104,24 @@ class MultilevelProblem:
             def system(x, lowers):
                 return level.hessian.exact_system(level.objective, below, x, lowers, uppers, params)
 
-            memory0 = None
-        elif getattr(level.hessian, "secant", False):
+            return value_fn, system, None
+        if getattr(level.hessian, "secant", False):
 
             def system(x, lowers, memory):
                 tangent = tangent_map(x, lowers)
                 return level.hessian.secant_system(level.objective, tangent, x, lowers, uppers, params, memory)
 
-            memory0 = level.hessian.initial_memory(x0)
-        else:
+            return value_fn, system, level.hessian.initial_memory(x0)
 
-            def system(x, lowers):
-                tangent = tangent_map(x, lowers)
-                return level.hessian.newton_system(level.objective, tangent, x, lowers, uppers, params)
+        def system(x, lowers):
+            return level.hessian.newton_system(level.objective, tangent_map(x, lowers), x, lowers, uppers, params)
 
-            memory0 = None
+        return value_fn, system, None
+
+    def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols):
+        """Minimise level k from x0 (lower levels re-solved). Returns (x_k, lowers, stats)."""
+        level = self.levels[k]
+        value_fn, system, memory0 = self.newton_functions(k, x0, uppers, params, tols)
         x, lowers, stats = newton_minimize(value_fn, system, x0, lowers_warm, tols[k], level.options, memory0)
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)

@@ -1,8 +1,8 @@
 """Multi-start solves sharded over devices: every start's outcome, not just the best one.
 
 The K initial guesses of `PlanningProblem.start_guesses` are split over a 1-D mesh of devices (axis
-"starts"); each device runs `solve_core` on its own shard through `jax.shard_map`, vmapped `chunk` starts
-at a time (`starts.map_starts`). With the automatic partitioner instead, the vmapped while-loops of the
+"starts"); each device solves its own shard through `jax.shard_map`, `chunk` starts together at a time
+(`starts.map_starts`, `solve.solve_group`). With the automatic partitioner instead, the vmapped while-loops of the
 solve would take one cross-device reduction per iteration (is any start still running?) and every device
 would run until the slowest start of the whole batch; in `shard_map` each device's loops stop with its own
 slowest start.
@@ -22,7 +22,7 @@ from jax.sharding import PartitionSpec as P
 from .aot import compiled
 from .plan import PlanningProblem, _status
 from .result import STATUS_NAMES, feasible
-from .solve import home_pose, solve_core
+from .solve import cold_lower_start, home_pose, solve_group
 from .starts import default_chunk, map_starts
 
 AXIS = "starts"
@@ -58,28 +58,10 @@ def solve_starts(
 
     K is padded up to a multiple of the device count with copies of the first guess (real solves, whose
     outputs are dropped), so every device gets the same static shard shape. Each device solves its shard
-    `chunk` starts at a time (vmapped; None: the whole shard at once; "auto": `default_chunk`).
+    `chunk` starts at a time (together; None: the whole shard at once; "auto": `default_chunk`).
     """
-    if starts < 1:
-        raise ValueError(f"starts = {starts}: expected at least 1")
-    devices = list(jax.local_devices() if devices is None else devices)
-    if chunk == "auto":
-        chunk = default_chunk(devices)
-    if chunk is not None and chunk < 1:
-        raise ValueError(f"chunk = {chunk}: expected at least 1 (or None for the whole shard)")
-    mesh = Mesh(np.array(devices), (AXIS,))
-    guesses, offsets = problem.start_guesses(starts)
-    padded = -(-starts // len(devices)) * len(devices)
-    guesses = jnp.concatenate([guesses, jnp.repeat(guesses[:1], padded - starts, axis=0)])
-    offsets = jnp.concatenate([offsets, jnp.repeat(offsets[:1], padded - starts, axis=0)]).astype(guesses.dtype)
-    along, replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
-    args = (
-        jax.device_put(problem.arrays, replicated),
-        jax.device_put(problem.weights, replicated),
-        jax.device_put(guesses, along),
-        jax.device_put(offsets, along),
-    )
-    executable, compile_s = compiled(_sharded_solve, (problem.levels, problem.static_options, mesh, chunk), args)
+    devices, static, args = _starts_args(problem, starts, devices, chunk)
+    executable, compile_s = compiled(_sharded_solve, static, args)
     t0 = time.perf_counter()
     out = jax.block_until_ready(executable(*args))
     solve_s = time.perf_counter() - t0
@@ -103,15 +85,51 @@ def solve_starts(
     )
 
 
+def compile_starts(
+    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None | str = "auto"
+) -> float:
+    """Compile `solve_starts` for these arguments ahead of time (thread-safe: compiles may overlap); the seconds
+    it took, 0 when compiled before."""
+    _, static, args = _starts_args(problem, starts, devices, chunk)
+    return compiled(_sharded_solve, static, args)[1]
+
+
+def _starts_args(problem: PlanningProblem, starts: int, devices, chunk):
+    """The devices, the static arguments and the (sharded) traced arguments of a `starts`-start solve."""
+    if starts < 1:
+        raise ValueError(f"starts = {starts}: expected at least 1")
+    devices = list(jax.local_devices() if devices is None else devices)
+    if chunk == "auto":
+        chunk = default_chunk(devices)
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"chunk = {chunk}: expected at least 1 (or None for the whole shard)")
+    mesh = Mesh(np.array(devices), (AXIS,))
+    guesses, offsets = problem.start_guesses(starts)
+    padded = -(-starts // len(devices)) * len(devices)
+    guesses = jnp.concatenate([guesses, jnp.repeat(guesses[:1], padded - starts, axis=0)])
+    offsets = jnp.concatenate([offsets, jnp.repeat(offsets[:1], padded - starts, axis=0)]).astype(guesses.dtype)
+    along, replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
+    args = (
+        jax.device_put(problem.arrays, replicated),
+        jax.device_put(problem.weights, replicated),
+        jax.device_put(guesses, along),
+        jax.device_put(offsets, along),
+    )
+    return devices, (problem.levels, problem.static_options, mesh, chunk), args
+
+
 def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, x_top0, offsets):
     def shard(arrays, weights, x_top0, offsets):  # one device's starts
         x_pose0 = home_pose(levels.layout, arrays)
 
-        def one(start):
-            x, o = start
-            return solve_core(levels, options, arrays, weights, x, x_pose0, None, o)
+        def group(starts):
+            x_top, offset = starts
+            motion, pose = jax.vmap(lambda x, o: cold_lower_start(levels, options, arrays, weights, x, x_pose0, o))(
+                x_top, offset
+            )
+            return solve_group(levels, options, arrays, weights, x_top, pose, motion)
 
-        return map_starts(one, (x_top0, offsets), chunk)
+        return map_starts(group, (x_top0, offsets), chunk)
 
     # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
     # shard_map types as replicated while the loop bodies make them per-device; the shards never

@@ -12,6 +12,8 @@ from ..errors import SceneError
 
 # How the motion level solves its block-banded Newton systems (multilevel.BandedHessian's `dense`).
 MOTION_SOLVERS = ("banded", "dense")
+# How a group of starts solved together runs its Newton loops (planner.solve.solve_group).
+BATCH_LOOPS = ("flat", "nested")
 
 
 @jax.tree_util.register_dataclass
@@ -54,6 +56,7 @@ class PlanOptions:
     exact_hessian: bool = False  # top level: the exact total Hessian (tensor terms included) instead
     line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
     motion_solver: str = "banded"  # motion level's Newton systems: "banded" (block scans) or "dense" (one Cholesky)
+    batch_loop: str = "nested"  # starts solved together: "nested" (vmapped loops, lockstep) or "flat" (one loop)
     seed: int = 0  # multi-start perturbations
 
     @classmethod
@@ -71,9 +74,10 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
                 static[key] = float(value)
-            elif key == "motion_solver":
-                if value not in MOTION_SOLVERS:
-                    choices = " or ".join(f'"{name}"' for name in MOTION_SOLVERS)
+            elif key in ("motion_solver", "batch_loop"):
+                allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
+                if value not in allowed:
+                    choices = " or ".join(f'"{name}"' for name in allowed)
                     raise SceneError(f"{where}.{key} = {value!r}: expected {choices}")
                 static[key] = value
             elif key in ("secant", "exact_hessian"):

@@ -19,8 +19,8 @@ from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
-from .solve import SolveOutput, home_pose, lower_warm_start, solve_core
-from .starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
+from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
+from .starts import default_batch_loop, default_chunk, default_line_search_trials, default_motion_solver, map_starts
 
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
@@ -42,6 +42,8 @@ def scene_options(scene: Scene) -> PlanOptions:
         options = options.replace(line_search_trials=default_line_search_trials(devices))
     if "motion_solver" not in scene.solver:
         options = options.replace(motion_solver=default_motion_solver(devices))
+    if "batch_loop" not in scene.solver:
+        options = options.replace(batch_loop=default_batch_loop(devices))
     return options
 
 
@@ -248,24 +250,25 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
 
 # -- the multi-start solve, compiled by `aot.compiled` ----------------------------------------------------
 def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm):
-    """Cold and warm starts in one program, so a replan reuses the plan's executable; `chunk` starts vmapped at a
-    time (`starts.map_starts`).
+    """Cold and warm starts in one program, so a replan reuses the plan's executable; `chunk` starts solved together
+    at a time (`starts.map_starts`, `solve.solve_group`).
 
     `warm` (traced, shared by all starts) picks the lower levels' start: the given keyframes and trajectory, or
     (cold) keyframes solved for each grasp guess from `x_pose0`, joined by straight lines plus `offsets`.
     """
 
-    def one(start):
-        x_top, x_pose, x_motion, offset = start
-
+    def lower_start(x_top, x_pose, x_motion, offset):
         def cold():
-            motion, pose = lower_warm_start(levels, options, arrays, weights, x_top, x_pose)
-            return motion + jnp.where(arrays.pinned, 0.0, offset), pose
+            return cold_lower_start(levels, options, arrays, weights, x_top, x_pose, offset)
 
-        motion, pose = jax.lax.cond(warm, lambda: (x_motion, x_pose), cold)
-        return solve_core(levels, options, arrays, weights, x_top, pose, motion)
+        return jax.lax.cond(warm, lambda: (x_motion, x_pose), cold)
 
-    return map_starts(one, (x_top0, x_pose0, x_motion0, offsets), chunk)
+    def group(starts):
+        x_top, x_pose, x_motion, offset = starts
+        motion, pose = jax.vmap(lower_start)(x_top, x_pose, x_motion, offset)
+        return solve_group(levels, options, arrays, weights, x_top, pose, motion)
+
+    return map_starts(group, (x_top0, x_pose0, x_motion0, offsets), chunk)
 
 
 # -- jitted derivative helpers ------------------------------------------------------------------------------

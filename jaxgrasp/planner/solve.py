@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..multilevel import History, NewtonOptions, newton
+from ..multilevel import History, NewtonOptions, Solution, newton, solve_flat
 from ..objectives import rotation_angle
 from ..robots.kinematics import tcp_and_spheres
 from . import terms
@@ -117,14 +117,41 @@ def solve_core(
     Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines, plus
     `motion_offset` `(n + 1, dof)` (multi-start perturbations of the trajectory guess).
     """
-    params = (arrays, weights)
-    tols = tolerances(weights)
-    problem = levels.problem(options)
     if x_motion0 is None:
-        x_motion0, x_pose0 = lower_warm_start(levels, options, arrays, weights, x_top0, x_pose0)
-        if motion_offset is not None:
-            x_motion0 = x_motion0 + jnp.where(arrays.pinned, 0.0, motion_offset)
-    sol = problem.solve(x_top0, (x_motion0, x_pose0), params, tols)
+        x_motion0, x_pose0 = cold_lower_start(levels, options, arrays, weights, x_top0, x_pose0, motion_offset)
+    sol = levels.problem(options).solve(x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights))
+    return _output(levels, arrays, weights, sol)
+
+
+def cold_lower_start(levels, options, arrays, weights, x_top0, x_pose0, motion_offset=None):
+    """(x_motion0, x_pose0) for a grasp guess: its keyframes solved, joined by straight lines, plus the offset."""
+    x_motion0, x_pose0 = lower_warm_start(levels, options, arrays, weights, x_top0, x_pose0)
+    if motion_offset is not None:
+        x_motion0 = x_motion0 + jnp.where(arrays.pinned, 0.0, motion_offset)
+    return x_motion0, x_pose0
+
+
+def solve_group(
+    levels: PlannerLevels,
+    options: PlanOptions,
+    arrays: ProblemArrays,
+    weights: Weights,
+    x_top0: jax.Array,
+    x_pose0: jax.Array,
+    x_motion0: jax.Array,
+) -> SolveOutput:
+    """Solve a group of starts (leading axis) from their lower warm starts, by `options.batch_loop`:
+    "flat" (`multilevel.solve_flat`, no start waits on another's inner loops) or "nested" (`vmap` of
+    `solve_core`). The same plans either way; only the time differs."""
+    if options.batch_loop == "nested":
+        one = functools.partial(solve_core, levels, options, arrays, weights)
+        return jax.vmap(one)(x_top0, x_pose0, x_motion0)
+    problem = levels.problem(options)
+    sol = solve_flat(problem, x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights))
+    return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
+
+
+def _output(levels, arrays, weights, sol: Solution) -> SolveOutput:
     x_motion, x_pose, x_top = sol.xs
     d = diagnostics(levels, arrays, weights, x_top, x_pose, x_motion)
     return SolveOutput(

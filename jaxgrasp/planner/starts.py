@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 
 
 def default_chunk(devices: list) -> int | None:
@@ -39,7 +40,26 @@ def default_motion_solver(devices: list) -> str:
     return "banded" if devices[0].platform == "cpu" else "dense"
 
 
-def map_starts(solve_one: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
-    """`solve_one` over the leading axis of the pytree `starts`, `chunk` starts vmapped at a time (None: all)."""
+def default_batch_loop(devices: list) -> str:
+    """How a group of starts runs its Newton loops where a scene sets none: "flat" on an accelerator, "nested"
+    on a CPU.
+
+    Vmapped nested loops run in lockstep, each as long as its slowest start, and the maxima multiply over the
+    levels; the flat loop (`multilevel.solve_flat`) lets each start advance in its own solve. A CPU solves its
+    starts in turn (`default_chunk`), one per group, where the nested loops do the least work.
+    """
+    return "nested" if devices[0].platform == "cpu" else "flat"
+
+
+def map_starts(solve_group: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
+    """`solve_group` (a function of a batch of starts) over the leading axis of the pytree `starts`, `chunk`
+    starts at a time (None: all at once); the groups run one after the other."""
     size = jax.tree.leaves(starts)[0].shape[0]
-    return jax.lax.map(solve_one, starts, batch_size=min(chunk or size, size))
+    chunk = min(chunk or size, size)
+    full = size // chunk * chunk
+    groups = jax.tree.map(lambda a: a[:full].reshape(size // chunk, chunk, *a.shape[1:]), starts)
+    out = jax.tree.map(lambda a: a.reshape(full, *a.shape[2:]), jax.lax.map(solve_group, groups))
+    if full == size:
+        return out
+    rest = solve_group(jax.tree.map(lambda a: a[full:], starts))
+    return jax.tree.map(lambda a, b: jnp.concatenate([a, b]), out, rest)

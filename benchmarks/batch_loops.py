@@ -1,0 +1,121 @@
+"""Flat against nested batch loops, side by side in one process: the same starts, the same device.
+
+Every (loop, K) batch is compiled first, several at once in threads (the compiles take minutes on a GPU and
+overlap well), then the batches are solved one after the other, each `--repeats` times, so no timed solve
+shares the device with a compile or another solve. Prints one line per batch and, with `--out`, writes the rows
+as JSON.
+
+    python3 benchmarks/batch_loops.py --platform gpu --dtype float32 --starts 1 64 1024 --loops flat nested
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import itertools
+import json
+import statistics
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default="ur5_pick_place", help="bundled scene name or .toml path")
+    parser.add_argument("--starts", type=int, nargs="+", default=[1, 64])
+    parser.add_argument("--loops", nargs="+", choices=("flat", "nested"), default=["flat", "nested"])
+    parser.add_argument(
+        "--nested-starts", type=int, nargs="+", default=None, help="K for the nested loop (default: --starts)"
+    )
+    parser.add_argument("--dtype", choices=("float32", "float64"), default="float32")
+    parser.add_argument("--platform", choices=("cpu", "gpu"), default=None)
+    parser.add_argument("--steps", type=int, default=None, help="n (default: the scene's own)")
+    parser.add_argument("--max-iterations", type=int, default=None, help="top-level cap (default: the scene's)")
+    parser.add_argument("--line-search-trials", type=int, default=None, help="top level (default: the device's)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed solves per batch (the median is reported)")
+    parser.add_argument("--jobs", type=int, default=4, help="compiles at once")
+    parser.add_argument("--out", default=None, help="write the rows as JSON here")
+    args = parser.parse_args()
+    import jax
+
+    if args.platform:
+        jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
+    jax.config.update("jax_enable_x64", args.dtype == "float64")
+    import numpy as np
+
+    from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
+    from jaxgrasp.planner.batch import compile_starts, solve_starts
+    from jaxgrasp.scene import with_steps
+
+    (scene,) = load_suite([args.scene], 0, args.steps)
+    if args.steps is not None:
+        scene = with_steps(scene, args.steps)
+    problems = {
+        loop: bench_problem(
+            scene,
+            BenchSettings(
+                tuple(args.starts),
+                max_iterations=args.max_iterations,
+                line_search_trials=args.line_search_trials,
+                batch_loop=loop,
+            ),
+        )
+        for loop in args.loops
+    }
+    nested_starts = args.starts if args.nested_starts is None else args.nested_starts
+    # Smallest batches first, so that a run cut short still has its side-by-side pairs.
+    batches = sorted(
+        (
+            (loop, k)
+            for loop, k in itertools.product(args.loops, sorted(set(args.starts) | set(nested_starts)))
+            if k in (nested_starts if loop == "nested" else args.starts)
+        ),
+        key=lambda b: b[1],
+    )
+    t0 = time.perf_counter()
+    with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+        compile_s = dict(zip(batches, pool.map(lambda b: compile_starts(problems[b[0]], b[1]), batches), strict=True))
+    print(f"compiled {len(batches)} batches in {time.perf_counter() - t0:.0f} s", flush=True)
+    rows = []
+    for loop, k in batches:
+        runs = [solve_starts(problems[loop], k) for _ in range(args.repeats)]
+        out = runs[0]
+        walls = [r.solve_s for r in runs]
+        row = dict(
+            loop=loop,
+            K=k,
+            wall_s=statistics.median(walls),
+            walls_s=walls,
+            compile_s=compile_s[loop, k],
+            successes=int(out.success.sum()),
+            iterations_median=float(np.median(out.iterations)),
+            iterations_max=int(out.iterations.max()),
+            best_objective=float(np.min(np.where(out.success, out.objective, np.inf))),
+            objectives=[float(f) for f in out.objective],
+            statuses=list(out.status),
+            options={
+                name: getattr(problems[loop].options, name)
+                for name in ("line_search_trials", "motion_solver", "batch_loop", "max_iterations")
+            },
+            device=jax.devices()[0].device_kind,
+            dtype=args.dtype,
+        )
+        rows.append(row)
+        print(
+            f"{loop} K={k}: {row['wall_s']:.3f} s median of {len(walls)} "
+            f"({', '.join(f'{w:.3f}' for w in walls)}), compile {row['compile_s']:.0f} s, "
+            f"{row['successes']}/{k} succeeded, top-level iterations median {row['iterations_median']:.0f} "
+            f"max {row['iterations_max']}, best objective {row['best_objective']:.7g}",
+            flush=True,
+        )
+    for loop in args.loops:
+        base = next((r["wall_s"] for r in rows if r["loop"] == loop and r["K"] == 1), None)
+        for r in rows:
+            if r["loop"] == loop and base:
+                print(f"{loop} K={r['K']}: {r['wall_s'] / base:.2f} x its K = 1")
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

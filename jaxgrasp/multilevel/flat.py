@@ -1,0 +1,346 @@
+"""A batch of starts solved by one flat loop, each start at its own place in its own nested solve.
+
+Under `vmap`, `MultilevelProblem.solve` runs its nested loops in lockstep: every loop of every level runs as
+long as its slowest start, and those maxima multiply across the levels. `solve_flat` runs one
+`lax.while_loop` over the whole batch instead. Each lane (a start's top-level line-search trial) holds the
+Newton state of the lower level it is solving; every iteration of the loop gives each lane one line-search
+round and Newton system of that level, lets each start whose trials are all solved take its top-level
+line-search decision, and computes the top-level Newton systems of the starts that accepted a step. The top
+systems (sensitivities through the levels below: the costly part) are computed only in iterations where some
+start needs one. A start's iterates are those `MultilevelProblem.solve` takes from its guess; what changes is
+that no start waits for another's inner loops, so the batch takes as many loop iterations as its slowest start
+needs in all, not the product of per-loop maxima.
+
+Stacks it solves: every level between the bottom and the top has `uses_lower=False`, so a top-level trial point
+is evaluated by solving the levels below one after the other, top down; those levels use the Newton system of
+their Hessian strategy (no exact or secant variant there).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .levels import MultilevelProblem, Solution
+from .newton import History, NewtonOptions, NewtonStats, Status, _dot, _norm
+
+_SEARCH, _SYSTEM, _DONE = 0, 1, 2  # a start's phase
+
+
+class _LevelLoop(NamedTuple):
+    """One lower level's Newton loop in one lane (the state `newton_minimize` carries, plus its line search)."""
+
+    x: Any
+    f: jax.Array
+    g: Any
+    d: Any
+    t: jax.Array  # the next line-search round's longest step
+    backtracks: jax.Array  # trials spent in this line search
+    it: jax.Array  # index of the last evaluated iterate (-1 before the first)
+    status: jax.Array  # -1 while running
+
+
+class _Lane(NamedTuple):
+    """A top-level trial point and the lower levels being solved for it (bottom first)."""
+
+    loops: tuple[_LevelLoop, ...]
+    current: jax.Array  # the level being solved; -1 once all are done
+    x_top: Any
+    f_top: jax.Array  # the top objective at the solved lowers (valid once current == -1)
+
+
+class _Start(NamedTuple):
+    """The top level's Newton loop of one start."""
+
+    x: Any
+    lowers: tuple
+    f: jax.Array
+    g: Any
+    d: Any
+    memory: Any
+    it: jax.Array
+    status: jax.Array
+    lower_ok: jax.Array
+    lower_iterations: jax.Array
+    history: History
+    phase: jax.Array
+    t: jax.Array  # the current line-search round's longest step
+    backtracks: jax.Array
+    step: jax.Array  # the accepted step size, until its Newton system is computed
+    spent: jax.Array  # lower-level iterations of the current line search
+
+
+def _where(cond, new, old):
+    return jax.tree.map(lambda a, b: jnp.where(cond, a, b), new, old)
+
+
+def _where_rows(cond, new, old):
+    """Per leading index i: new[i] where cond[i], else old[i]."""
+    return jax.tree.map(lambda a, b: jnp.where(cond.reshape(cond.shape + (1,) * (a.ndim - cond.ndim)), a, b), new, old)
+
+
+def _noise(f, dtype):
+    # As in `newton_minimize`: tolerate rounding noise in f near the optimum.
+    return 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(jnp.where(jnp.isfinite(f), f, 0.0)))
+
+
+def _pick_trial(oks, ts, trials):
+    """The longest accepted of `trials` consecutive halvings, else the shortest, and the next round's step."""
+    ok = jnp.any(oks)
+    pick = jnp.where(ok, jnp.argmax(oks), trials - 1)
+    return ok, pick, jnp.where(ok, ts[pick], 0.5 * ts[-1])
+
+
+def _fresh_loop(x0, dtype) -> _LevelLoop:
+    zeros = jax.tree.map(jnp.zeros_like, x0)
+    one, minus = jnp.ones((), dtype), jnp.int32(-1)
+    return _LevelLoop(x0, jnp.asarray(jnp.inf, dtype), zeros, zeros, one, jnp.int32(0), minus, minus)
+
+
+def _level_round(level, value, system, tol, loop: _LevelLoop, dtype) -> _LevelLoop:
+    """One line-search round of a lower level's Newton loop and, if a step is accepted, its next Newton system.
+
+    The same decisions as one round of `newton_minimize`'s line search followed by its iteration's end.
+    """
+    opts: NewtonOptions = level.options
+    trials = opts.line_search_trials
+    slope = _dot(loop.g, loop.d)
+    ts = loop.t * 0.5 ** jnp.arange(trials, dtype=dtype)
+
+    def trial(t):
+        x_t = jax.tree.map(lambda x, d: x + t * d, loop.x, loop.d)
+        f_t = value(x_t)
+        ok = jnp.isfinite(f_t) & (f_t <= loop.f + opts.armijo * t * slope + _noise(loop.f, dtype))
+        return ok, x_t, f_t
+
+    oks, x_ts, f_ts = jax.vmap(trial)(ts)
+    oks = oks & (loop.backtracks + jnp.arange(trials) < opts.max_backtracks)
+    accepted, pick, t_next = _pick_trial(oks, ts, trials)
+    x_t, f_t = jax.tree.map(lambda a: a[pick], x_ts), f_ts[pick]
+    g_t, d_t = system(x_t)
+    backtracks = loop.backtracks + trials
+    exhausted = ~accepted & (backtracks >= opts.max_backtracks)
+    it = loop.it + 1
+    gnorm = _norm(g_t)
+    done = gnorm <= tol
+    if opts.objective_rtol > 0:  # static option
+        done = done | ((it > 0) & (t_next == 1) & (loop.f - f_t <= opts.objective_rtol * (1 + jnp.abs(f_t))))
+    stepped = jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1))
+    stepped = jnp.where((stepped < 0) & (it >= opts.max_steps), Status.MAX_STEPS, stepped)
+    failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
+    status = jnp.where(accepted, stepped, jnp.where(exhausted, failed, -1)).astype(jnp.int32)
+    return _LevelLoop(
+        _where(accepted, x_t, loop.x),
+        jnp.where(accepted, f_t, loop.f),
+        _where(accepted, g_t, loop.g),
+        _where(accepted, d_t, loop.d),
+        jnp.where(accepted, jnp.ones((), dtype), t_next),
+        jnp.where(accepted, 0, backtracks),
+        jnp.where(accepted | exhausted, it, loop.it),
+        status,
+    )
+
+
+def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols) -> Solution:
+    """Solve `problem` from a batch of top-level guesses `x_top0` (leading axis: starts) with per-start lower
+    warm starts `lowers_warm` (bottom first, same leading axis); `params` and `tols` are shared.
+
+    Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
+    """
+    levels = problem.levels
+    top_k = len(levels) - 1
+    for k in range(1, top_k):
+        if levels[k].uses_lower:
+            raise ValueError(
+                f"solve_flat: level {k} ({levels[k].name or 'unnamed'}) reads the levels below it (uses_lower=True);"
+                " the flat loop solves only stacks whose levels between bottom and top have uses_lower=False"
+            )
+    for k in range(top_k):
+        if getattr(levels[k].hessian, "exact", False) or getattr(levels[k].hessian, "secant", False):
+            raise ValueError(f"solve_flat: level {k} uses an exact or secant Hessian; only the top level may")
+    top = levels[top_k]
+    opts = top.options
+    trials = opts.line_search_trials
+    dtype = jnp.result_type(*jax.tree.leaves(x_top0))
+    _, top_system, memory_template = problem.newton_functions(
+        top_k, jax.tree.map(lambda a: a[0], x_top0), (), params, tols
+    )
+
+    # -- lanes: the lower levels of one top-level trial ---------------------------------------------------
+    def launch(x_top, lowers) -> _Lane:
+        loops = tuple(_fresh_loop(x, dtype) for x in lowers)
+        return _Lane(loops, jnp.int32(top_k - 1), x_top, jnp.asarray(jnp.inf, dtype))
+
+    def lane_round(lane: _Lane) -> _Lane:
+        loops = list(lane.loops)
+        for k in range(top_k - 1, -1, -1):  # every level's round is computed; the lane keeps its current one's
+            uppers = (*(loop.x for loop in loops[k + 1 :]), lane.x_top)
+            warm_lowers = tuple(loop.x for loop in loops[:k])  # untouched while level k runs
+
+            def value(x, k=k, uppers=uppers, warm_lowers=warm_lowers):
+                return levels[k].objective(x, warm_lowers, uppers, params)
+
+            def system(x, k=k, uppers=uppers, warm_lowers=warm_lowers):
+                return levels[k].hessian.newton_system(levels[k].objective, None, x, warm_lowers, uppers, params)
+
+            stepped = _level_round(levels[k], value, system, tols[k], loops[k], dtype)
+            loops[k] = _where(lane.current == k, stepped, loops[k])
+        status_now = jnp.stack([loop.status for loop in loops])[jnp.maximum(lane.current, 0)]
+        current = jnp.where((lane.current >= 0) & (status_now >= 0), lane.current - 1, lane.current)
+        lowers = tuple(loop.x for loop in loops)
+        f_top = jnp.where(
+            (lane.current == 0) & (current < 0), top.objective(lane.x_top, lowers, (), params), lane.f_top
+        )
+        return _Lane(tuple(loops), current, lane.x_top, f_top)
+
+    def lane_report(lane: _Lane):
+        ok = jnp.all(jnp.stack([loop.status == Status.CONVERGED for loop in lane.loops]))
+        iterations = sum(jnp.maximum(loop.it, 0) for loop in lane.loops)
+        return ok, iterations.astype(jnp.int32)
+
+    def trial_steps(t):
+        return t * 0.5 ** jnp.arange(trials, dtype=dtype)
+
+    def launch_round(s: _Start):
+        ts = trial_steps(s.t)
+        x_ts = jax.vmap(lambda t: jax.tree.map(lambda x, d: x + t * d, s.x, s.d))(ts)
+        return jax.vmap(launch, in_axes=(0, None))(x_ts, s.lowers)
+
+    # -- the top level's line-search decision, once a start's trials are solved -----------------------------
+    def decide(s: _Start, lanes: _Lane) -> _Start:
+        ts = trial_steps(s.t)
+        slope = _dot(s.g, s.d)
+        ok_low, spent = jax.vmap(lane_report)(lanes)
+        oks = jnp.isfinite(lanes.f_top) & (lanes.f_top <= s.f + opts.armijo * ts * slope + _noise(s.f, dtype))
+        oks = oks & (s.backtracks + jnp.arange(trials) < opts.max_backtracks)
+        accepted, pick, t_next = _pick_trial(oks, ts, trials)
+        take = lambda tree: jax.tree.map(lambda a: a[pick], tree)  # noqa: E731
+        backtracks = s.backtracks + trials
+        spent_all = s.spent + jnp.sum(spent, dtype=jnp.int32)
+        exhausted = ~accepted & (backtracks >= opts.max_backtracks)
+        # A failed line search ends the loop as in `newton_minimize`: the iterate stays, the record says why.
+        it = s.it + 1
+        failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED).astype(jnp.int32)
+        h = s.history
+        failed_history = History(
+            h.objective.at[it].set(s.f),
+            h.grad_norm.at[it].set(_norm(s.g)),
+            h.step_size.at[it].set(0.0),
+            h.lower_iterations.at[it].set(spent_all),
+        )
+        on_fail = s._replace(
+            it=it, status=failed, history=failed_history, lower_iterations=s.lower_iterations + spent_all, phase=_DONE
+        )
+        on_accept = s._replace(
+            x=take(lanes.x_top),
+            lowers=take(tuple(loop.x for loop in lanes.loops)),
+            f=lanes.f_top[pick],
+            lower_ok=ok_low[pick],
+            step=ts[pick],
+            spent=spent_all,
+            phase=_SYSTEM,
+        )
+        on_retry = s._replace(t=t_next, backtracks=backtracks, spent=spent_all)
+        return _where(accepted, on_accept, _where(exhausted, on_fail, on_retry))
+
+    # -- the top level's Newton system at an accepted point ------------------------------------------------
+    def finish_iteration(s: _Start, g_t, d_t, memory_t) -> _Start:
+        gnorm = _norm(g_t)
+        it = s.it + 1
+        done = gnorm <= tols[top_k]
+        if opts.objective_rtol > 0:  # static option; the history holds the previous iterate's objective
+            previous = s.history.objective[jnp.maximum(s.it, 0)]
+            done = done | ((it > 0) & (s.step == 1) & (previous - s.f <= opts.objective_rtol * (1 + jnp.abs(s.f))))
+        status = jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1))
+        status = status.astype(jnp.int32)
+        h = s.history
+        history = History(
+            h.objective.at[it].set(s.f),
+            h.grad_norm.at[it].set(gnorm),
+            h.step_size.at[it].set(jnp.where(it > 0, s.step, 0.0)),
+            h.lower_iterations.at[it].set(s.spent),
+        )
+        running = (status < 0) & (it < opts.max_steps)
+        return s._replace(
+            g=g_t,
+            d=d_t,
+            memory=memory_t,
+            it=it,
+            status=status,
+            lower_iterations=s.lower_iterations + s.spent,
+            history=history,
+            phase=jnp.where(running, _SEARCH, _DONE),
+            t=jnp.ones((), dtype),
+            backtracks=jnp.int32(0),
+            spent=jnp.int32(0),
+        )
+
+    def systems(s: _Start):
+        if memory_template is None:
+            g, d = top_system(s.x, s.lowers)
+            return g, d, s.memory
+        return top_system(s.x, s.lowers, s.memory)
+
+    # -- the loop ----------------------------------------------------------------------------------------
+    class State(NamedTuple):
+        starts: _Start
+        lanes: _Lane  # leading axes (starts, trials)
+
+    size = opts.max_steps + 1
+    nan = jnp.full((size,), jnp.nan, dtype)
+
+    def initial_start(x0, lowers):
+        zeros = jax.tree.map(jnp.zeros_like, x0)
+        memory = () if memory_template is None else top.hessian.initial_memory(x0)
+        return _Start(
+            x0,
+            lowers,
+            jnp.asarray(jnp.inf, dtype),
+            zeros,
+            zeros,
+            memory,
+            jnp.int32(-1),
+            jnp.int32(-1),
+            jnp.bool_(True),
+            jnp.int32(0),
+            History(nan, nan, nan, jnp.zeros(size, jnp.int32)),
+            jnp.int32(_SEARCH),
+            jnp.ones((), dtype),
+            jnp.int32(0),
+            jnp.zeros((), dtype),
+            jnp.int32(0),
+        )
+
+    starts0 = jax.vmap(initial_start)(x_top0, tuple(lowers_warm))
+    state = State(starts0, jax.vmap(launch_round)(starts0))
+
+    def body(state: State) -> State:
+        starts = state.starts
+        lanes = jax.vmap(jax.vmap(lane_round))(state.lanes)
+        solved = (starts.phase == _SEARCH) & jnp.all(lanes.current < 0, axis=1)
+        starts = _where_rows(solved, jax.vmap(decide)(starts, lanes), starts)
+        need = starts.phase == _SYSTEM
+        # The top-level systems run only when some start needs one: the branch is taken at batch level.
+        g, d, memory = jax.lax.cond(
+            jnp.any(need), lambda: jax.vmap(systems)(starts), lambda: (starts.g, starts.d, starts.memory)
+        )
+        starts = _where_rows(need, jax.vmap(finish_iteration)(starts, g, d, memory), starts)
+        relaunch = (solved | need) & (starts.phase == _SEARCH)
+        lanes = _where_rows(relaunch, jax.vmap(launch_round)(starts), lanes)
+        return State(starts, lanes)
+
+    final = jax.lax.while_loop(lambda st: jnp.any(st.starts.phase != _DONE), body, state).starts
+    status = jnp.where(final.status < 0, Status.MAX_STEPS, final.status)
+    status = jnp.where((status == Status.CONVERGED) & ~final.lower_ok, Status.LOWER_NOT_CONVERGED, status)
+    stats = NewtonStats(
+        status.astype(jnp.int32),
+        jnp.maximum(final.it, 0),
+        jax.vmap(_norm)(final.g),
+        final.f,
+        final.lower_iterations,
+        final.lower_ok,
+        final.history,
+    )
+    return Solution((*final.lowers, final.x), stats, final.lower_ok)
