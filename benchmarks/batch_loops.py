@@ -33,6 +33,9 @@ def main() -> None:
     parser.add_argument("--max-iterations", type=int, default=None, help="top-level cap (default: the scene's)")
     parser.add_argument("--line-search-trials", type=int, default=None, help="top level (default: the device's)")
     parser.add_argument("--repeats", type=int, default=3, help="timed solves per batch (the median is reported)")
+    parser.add_argument(
+        "--chunk", type=int, default=None, help="starts solved together per device; 0: all (default: the device's)"
+    )
     parser.add_argument("--jobs", type=int, default=4, help="compiles at once")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
     args = parser.parse_args()
@@ -62,6 +65,7 @@ def main() -> None:
         )
         for loop in args.loops
     }
+    chunk = "auto" if args.chunk is None else (args.chunk or None)
     nested_starts = args.starts if args.nested_starts is None else args.nested_starts
     # Smallest batches first, so that a run cut short still has its side-by-side pairs.
     batches = sorted(
@@ -74,11 +78,13 @@ def main() -> None:
     )
     t0 = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-        compile_s = dict(zip(batches, pool.map(lambda b: compile_starts(problems[b[0]], b[1]), batches), strict=True))
+        compile_s = dict(
+            zip(batches, pool.map(lambda b: compile_starts(problems[b[0]], b[1], chunk=chunk), batches), strict=True)
+        )
     print(f"compiled {len(batches)} batches in {time.perf_counter() - t0:.0f} s", flush=True)
     rows = []
     for loop, k in batches:
-        runs = [solve_starts(problems[loop], k) for _ in range(args.repeats)]
+        runs = [solve_starts(problems[loop], k, chunk=chunk) for _ in range(args.repeats)]
         out = runs[0]
         walls = [r.solve_s for r in runs]
         row = dict(
@@ -98,6 +104,7 @@ def main() -> None:
                 for name in ("line_search_trials", "motion_solver", "batch_loop", "max_iterations")
             },
             device=jax.devices()[0].device_kind,
+            chunk=chunk,
             dtype=args.dtype,
         )
         rows.append(row)

@@ -572,15 +572,16 @@ def flat_stack(top_options: NewtonOptions, top_hessian: DenseHessian) -> Multile
 
 
 @pytest.mark.parametrize(
-    "top_options, top_hessian",
+    "top_options, top_hessian, quorum",
     [
-        (NewtonOptions(max_steps=40), DenseHessian()),
-        (NewtonOptions(max_steps=40, line_search_trials=3, objective_rtol=1e-9), DenseHessian()),
-        (NewtonOptions(max_steps=6), DenseHessian(secant=True)),  # a cap that stops some starts early
+        (NewtonOptions(max_steps=40), DenseHessian(), 0.0),
+        (NewtonOptions(max_steps=40, line_search_trials=3, objective_rtol=1e-9), DenseHessian(), 0.0),
+        (NewtonOptions(max_steps=40), DenseHessian(), 1.0),  # top-level systems wait for every unfinished start
+        (NewtonOptions(max_steps=6), DenseHessian(secant=True), 0.5),  # a cap that stops some starts early
     ],
-    ids=["backtracking", "trials-rtol", "secant-capped"],
+    ids=["backtracking", "trials-rtol", "full-quorum", "secant-capped"],
 )
-def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_options, top_hessian):
+def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_options, top_hessian, quorum):
     # Starts that converge, fail their line search or hit the cap at different iterations: each start in the
     # flat loop must take the iterates, statuses and lower-level work of its own nested solve.
     problem = flat_stack(top_options, top_hessian)
@@ -588,7 +589,7 @@ def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_optio
     starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
     warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
     nested = jax.jit(jax.vmap(problem.solve, in_axes=(0, 0, None, None)))(starts, warm, T_PARAMS, tols)
-    flat = jax.jit(solve_flat, static_argnums=0)(problem, starts, warm, T_PARAMS, tols)
+    flat = jax.jit(solve_flat, static_argnums=(0, 5))(problem, starts, warm, T_PARAMS, tols, quorum)
     for name in ("status", "iterations", "lower_iterations"):
         np.testing.assert_array_equal(getattr(flat.stats, name), getattr(nested.stats, name), err_msg=name)
     np.testing.assert_array_equal(flat.lower_ok, nested.lower_ok)

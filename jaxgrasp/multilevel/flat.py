@@ -143,9 +143,14 @@ def _level_round(level, value, system, tol, loop: _LevelLoop, dtype) -> _LevelLo
     )
 
 
-def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols) -> Solution:
+def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols, system_quorum: float = 0.0) -> Solution:
     """Solve `problem` from a batch of top-level guesses `x_top0` (leading axis: starts) with per-start lower
     warm starts `lowers_warm` (bottom first, same leading axis); `params` and `tols` are shared.
+
+    `system_quorum` (static): the top-level Newton systems are computed once at least this fraction of the
+    unfinished starts waits for one, or no lane has lower-level work left; 0 computes them as soon as any start
+    needs one. Waiting starts stall, so it trades their loop iterations for fewer costly system rounds; the
+    iterates are the same.
 
     Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
     """
@@ -321,13 +326,15 @@ def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols) ->
         lanes = jax.vmap(jax.vmap(lane_round))(state.lanes)
         solved = (starts.phase == _SEARCH) & jnp.all(lanes.current < 0, axis=1)
         starts = _where_rows(solved, jax.vmap(decide)(starts, lanes), starts)
-        need = starts.phase == _SYSTEM
-        # The top-level systems run only when some start needs one: the branch is taken at batch level.
-        g, d, memory = jax.lax.cond(
-            jnp.any(need), lambda: jax.vmap(systems)(starts), lambda: (starts.g, starts.d, starts.memory)
-        )
-        starts = _where_rows(need, jax.vmap(finish_iteration)(starts, g, d, memory), starts)
-        relaunch = (solved | need) & (starts.phase == _SEARCH)
+        waiting = starts.phase == _SYSTEM
+        busy = jnp.any((starts.phase == _SEARCH)[:, None] & (lanes.current >= 0))
+        quorum = jnp.sum(waiting) >= system_quorum * jnp.sum(starts.phase != _DONE)
+        run = jnp.any(waiting) & (quorum | ~busy)
+        # The top-level systems run only in iterations that need them: the branch is taken at batch level.
+        g, d, memory = jax.lax.cond(run, lambda: jax.vmap(systems)(starts), lambda: (starts.g, starts.d, starts.memory))
+        finished = waiting & run
+        starts = _where_rows(finished, jax.vmap(finish_iteration)(starts, g, d, memory), starts)
+        relaunch = (solved | finished) & (starts.phase == _SEARCH)
         lanes = _where_rows(relaunch, jax.vmap(launch_round)(starts), lanes)
         return State(starts, lanes)
 
