@@ -31,6 +31,9 @@ def main() -> None:
     parser.add_argument("--platform", choices=("cpu", "gpu"), default=None)
     parser.add_argument("--steps", type=int, default=None, help="n (default: the scene's own)")
     parser.add_argument("--max-iterations", type=int, default=None, help="top-level cap (default: the scene's)")
+    parser.add_argument(
+        "--system-quorum", type=float, default=0.0, help="flat loop: waiting share before top-level systems run"
+    )
     parser.add_argument("--line-search-trials", type=int, default=None, help="top level (default: the device's)")
     parser.add_argument("--repeats", type=int, default=3, help="timed solves per batch (the median is reported)")
     parser.add_argument(
@@ -47,6 +50,7 @@ def main() -> None:
     import numpy as np
 
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
+    from jaxgrasp.planner import PlanningProblem
     from jaxgrasp.planner.batch import compile_starts, solve_starts
     from jaxgrasp.scene import with_steps
 
@@ -64,6 +68,10 @@ def main() -> None:
             ),
         )
         for loop in args.loops
+    }
+    problems = {
+        loop: PlanningProblem(p.scene, p.options.replace(system_quorum=args.system_quorum))
+        for loop, p in problems.items()
     }
     chunk = "auto" if args.chunk is None else (args.chunk or None)
     nested_starts = args.starts if args.nested_starts is None else args.nested_starts
@@ -101,7 +109,7 @@ def main() -> None:
             statuses=list(out.status),
             options={
                 name: getattr(problems[loop].options, name)
-                for name in ("line_search_trials", "motion_solver", "batch_loop", "max_iterations")
+                for name in ("line_search_trials", "motion_solver", "batch_loop", "system_quorum", "max_iterations")
             },
             device=jax.devices()[0].device_kind,
             chunk=chunk,

@@ -57,6 +57,7 @@ class PlanOptions:
     line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
     motion_solver: str = "banded"  # motion level's Newton systems: "banded" (block scans) or "dense" (one Cholesky)
     batch_loop: str = "nested"  # starts solved together: "nested" (vmapped loops, lockstep) or "flat" (one loop)
+    system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
     seed: int = 0  # multi-start perturbations
 
     @classmethod
@@ -70,9 +71,11 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
                     raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
                 weights[key] = float(value)
-            elif key == "objective_rtol":
-                if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
-                    raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
+            elif key in ("objective_rtol", "system_quorum"):
+                top = 1 if key == "system_quorum" else float("inf")
+                if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= top:
+                    expected = "a number from 0 to 1" if key == "system_quorum" else "a non-negative number"
+                    raise SceneError(f"{where}.{key} = {value!r}: expected {expected}")
                 static[key] = float(value)
             elif key in ("motion_solver", "batch_loop"):
                 allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS

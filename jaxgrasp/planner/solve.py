@@ -147,7 +147,9 @@ def solve_group(
         one = functools.partial(solve_core, levels, options, arrays, weights)
         return jax.vmap(one)(x_top0, x_pose0, x_motion0)
     problem = levels.problem(options)
-    sol = solve_flat(problem, x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights))
+    sol = solve_flat(
+        problem, x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights), options.system_quorum
+    )
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
 
 
