@@ -5,9 +5,9 @@ long as its slowest start, and those maxima multiply across the levels. `solve_f
 `lax.while_loop` over the whole batch instead. Each lane (a start's top-level line-search trial) holds the
 Newton state of the lower level it is solving; every iteration of the loop gives each lane one line-search
 round and Newton system of that level, lets each start whose trials are all solved take its top-level
-line-search decision, and computes the top-level Newton systems of the starts that accepted a step. The top
-systems (sensitivities through the levels below: the costly part) are computed only in iterations where some
-start needs one. A start's iterates are those `MultilevelProblem.solve` takes from its guess; what changes is
+line-search decision, and computes the top-level Newton systems of the starts that accepted a step. Each
+piece (a level's rounds; the top systems, sensitivities through the levels below: the costly part) is computed
+only in iterations where some lane or start needs it, in a branch taken at batch level. A start's iterates are those `MultilevelProblem.solve` takes from its guess; what changes is
 that no start waits for another's inner loops, so the batch takes as many loop iterations as its slowest start
 needs in all, not the product of per-loop maxima.
 
@@ -18,6 +18,7 @@ their Hessian strategy (no exact or secant variant there).
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import jax
@@ -178,27 +179,40 @@ def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols, sy
         loops = tuple(_fresh_loop(x, dtype) for x in lowers)
         return _Lane(loops, jnp.int32(top_k - 1), x_top, jnp.asarray(jnp.inf, dtype))
 
-    def lane_round(lane: _Lane) -> _Lane:
-        loops = list(lane.loops)
-        for k in range(top_k - 1, -1, -1):  # every level's round is computed; the lane keeps its current one's
-            uppers = (*(loop.x for loop in loops[k + 1 :]), lane.x_top)
-            warm_lowers = tuple(loop.x for loop in loops[:k])  # untouched while level k runs
+    def level_round(k: int, loops: tuple[_LevelLoop, ...], x_top) -> _LevelLoop:  # one lane
+        uppers = (*(loop.x for loop in loops[k + 1 :]), x_top)
+        warm_lowers = tuple(loop.x for loop in loops[:k])  # untouched while level k runs
 
-            def value(x, k=k, uppers=uppers, warm_lowers=warm_lowers):
-                return levels[k].objective(x, warm_lowers, uppers, params)
+        def value(x):
+            return levels[k].objective(x, warm_lowers, uppers, params)
 
-            def system(x, k=k, uppers=uppers, warm_lowers=warm_lowers):
-                return levels[k].hessian.newton_system(levels[k].objective, None, x, warm_lowers, uppers, params)
+        def system(x):
+            return levels[k].hessian.newton_system(levels[k].objective, None, x, warm_lowers, uppers, params)
 
-            stepped = _level_round(levels[k], value, system, tols[k], loops[k], dtype)
-            loops[k] = _where(lane.current == k, stepped, loops[k])
-        status_now = jnp.stack([loop.status for loop in loops])[jnp.maximum(lane.current, 0)]
-        current = jnp.where((lane.current >= 0) & (status_now >= 0), lane.current - 1, lane.current)
+        return _level_round(levels[k], value, system, tols[k], loops[k], dtype)
+
+    def lanes_round(lanes: _Lane) -> _Lane:  # every lane, leading axes (starts, trials)
+        loops = list(lanes.loops)
+        for k in range(top_k - 1, -1, -1):
+            # A level's round is computed (for every lane) only in iterations where some lane is solving it.
+            active = lanes.current == k
+            stepped = jax.lax.cond(
+                jnp.any(active),
+                lambda k=k: jax.vmap(jax.vmap(functools.partial(level_round, k)))(tuple(loops), lanes.x_top),
+                lambda k=k: loops[k],
+            )
+            loops[k] = _where_rows(active, stepped, loops[k])
+        status = jnp.stack([loop.status for loop in loops], axis=-1)
+        status_now = jnp.take_along_axis(status, jnp.maximum(lanes.current, 0)[..., None], axis=-1)[..., 0]
+        current = jnp.where((lanes.current >= 0) & (status_now >= 0), lanes.current - 1, lanes.current)
+        solved = (lanes.current == 0) & (current < 0)
         lowers = tuple(loop.x for loop in loops)
-        f_top = jnp.where(
-            (lane.current == 0) & (current < 0), top.objective(lane.x_top, lowers, (), params), lane.f_top
+        f_top = jax.lax.cond(
+            jnp.any(solved),
+            lambda: jax.vmap(jax.vmap(lambda x, low: top.objective(x, low, (), params)))(lanes.x_top, lowers),
+            lambda: lanes.f_top,
         )
-        return _Lane(tuple(loops), current, lane.x_top, f_top)
+        return _Lane(tuple(loops), current, lanes.x_top, jnp.where(solved, f_top, lanes.f_top))
 
     def lane_report(lane: _Lane):
         ok = jnp.all(jnp.stack([loop.status == Status.CONVERGED for loop in lane.loops]))
@@ -323,7 +337,7 @@ def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols, sy
 
     def body(state: State) -> State:
         starts = state.starts
-        lanes = jax.vmap(jax.vmap(lane_round))(state.lanes)
+        lanes = lanes_round(state.lanes)
         solved = (starts.phase == _SEARCH) & jnp.all(lanes.current < 0, axis=1)
         starts = _where_rows(solved, jax.vmap(decide)(starts, lanes), starts)
         waiting = starts.phase == _SYSTEM
