@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=("flat", "nested"),
         default=None,
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
-        "(default: the scene's, else flat on a GPU, nested on a CPU)",
+        "(default: the scene's, else nested)",
     )
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)

@@ -12,7 +12,6 @@ import pytest
 from jaxgrasp import PlanningProblem, PlanOptions, replan
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.starts import (
-    default_batch_loop,
     default_chunk,
     default_line_search_trials,
     default_motion_solver,
@@ -142,11 +141,11 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
-def test_device_defaults_cpu_in_turn_one_trial_banded_nested_gpu_batched_eight_trials_dense_flat():
+def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_dense():
     cpu, gpu = jax.devices("cpu"), [types.SimpleNamespace(platform="gpu")]
-    defaults = (default_chunk, default_line_search_trials, default_motion_solver, default_batch_loop)
-    assert tuple(f(cpu) for f in defaults) == (1, 1, "banded", "nested")
-    assert tuple(f(gpu) for f in defaults) == (None, 8, "dense", "flat")
+    defaults = (default_chunk, default_line_search_trials, default_motion_solver)
+    assert tuple(f(cpu) for f in defaults) == (1, 1, "banded")
+    assert tuple(f(gpu) for f in defaults) == (None, 8, "dense")
     options = PlanningProblem(ur5_scene()).options  # the scene sets none: the CPU's
     assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "nested")
 

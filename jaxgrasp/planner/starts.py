@@ -40,17 +40,6 @@ def default_motion_solver(devices: list) -> str:
     return "banded" if devices[0].platform == "cpu" else "dense"
 
 
-def default_batch_loop(devices: list) -> str:
-    """How a group of starts runs its Newton loops where a scene sets none: "flat" on an accelerator, "nested"
-    on a CPU.
-
-    Vmapped nested loops run in lockstep, each as long as its slowest start, and the maxima multiply over the
-    levels; the flat loop (`multilevel.solve_flat`) lets each start advance in its own solve. A CPU solves its
-    starts in turn (`default_chunk`), one per group, where the nested loops do the least work.
-    """
-    return "nested" if devices[0].platform == "cpu" else "flat"
-
-
 def map_starts(solve_group: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
     """`solve_group` (a function of a batch of starts) over the leading axis of the pytree `starts`, `chunk`
     starts at a time (None: all at once); the groups run one after the other."""
