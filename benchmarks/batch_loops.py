@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import dataclasses
 import itertools
 import json
 import statistics
@@ -50,13 +51,14 @@ def main() -> None:
     import numpy as np
 
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
-    from jaxgrasp.planner import PlanningProblem
     from jaxgrasp.planner.batch import compile_starts, solve_starts
     from jaxgrasp.scene import with_steps
 
     (scene,) = load_suite([args.scene], 0, args.steps)
     if args.steps is not None:
         scene = with_steps(scene, args.steps)
+    # The quorum through the scene's solver table, which the bench's own options read.
+    scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
     problems = {
         loop: bench_problem(
             scene,
@@ -68,10 +70,6 @@ def main() -> None:
             ),
         )
         for loop in args.loops
-    }
-    problems = {
-        loop: PlanningProblem(p.scene, p.options.replace(system_quorum=args.system_quorum))
-        for loop, p in problems.items()
     }
     chunk = "auto" if args.chunk is None else (args.chunk or None)
     nested_starts = args.starts if args.nested_starts is None else args.nested_starts
