@@ -66,6 +66,8 @@ def _plan(args) -> int:
     options = PlanOptions.from_dict(scene.solver)
     if args.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=args.max_iterations)
+    if options.exact_hessian:
+        _warn_memory_maps(jax)
     out = Path(args.out)
     problem = PlanningProblem(scene, options)
     print(
@@ -110,6 +112,22 @@ def _compilation_cache(jax) -> None:
     if cache:
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def _warn_memory_maps(jax, needed: int = 262144, setting: str = "/proc/sys/vm/max_map_count") -> None:
+    # XLA's CPU compiler maps one region per compiled kernel; the exact top-level Hessian's program has so many
+    # that Linux's default limit (65530 maps) ends the compile with "LLVM ERROR: Unable to allocate section
+    # memory" (benchmarks/RESULTS.md, dual-arm scenes). Say so before the minutes of compiling, not after.
+    try:
+        limit = int(Path(setting).read_text())
+    except (OSError, ValueError):
+        return
+    if jax.default_backend() == "cpu" and limit < needed:
+        print(
+            f"jaxgrasp: warning: exact_hessian = true compiles a large program and vm.max_map_count is {limit}; "
+            f"if XLA stops with 'Unable to allocate section memory', raise it: sudo sysctl vm.max_map_count={needed}",
+            file=sys.stderr,
+        )
 
 
 def _with_steps(scene, steps: int):

@@ -143,3 +143,17 @@ def test_check_rejects_bad_solver_settings(capsys, tmp_path, solver, message):
     path.write_text(SCENE.format(steps=8, solver=f"[solver]\n{solver}\n"))
     assert main(["check", str(path)]) == 2
     assert message in _error_line(capsys)
+
+
+@pytest.mark.parametrize("limit, warned", [(65530, True), (262144, False)])
+def test_exact_hessian_warns_of_a_low_memory_map_limit(capsys, tmp_path, limit, warned):
+    import jax
+
+    from jaxgrasp.cli import _warn_memory_maps
+
+    setting = tmp_path / "max_map_count"
+    setting.write_text(f"{limit}\n")
+    _warn_memory_maps(jax, setting=str(setting))
+    err = capsys.readouterr().err
+    assert (f"vm.max_map_count is {limit}" in err) == warned
+    assert ("sudo sysctl vm.max_map_count=262144" in err) == warned

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from jaxgrasp import PlanningProblem
+from jaxgrasp.objectives import penetration_penalty
 from jaxgrasp.planner import terms
 from jaxgrasp.planner.layout import CARRIED, HANDOVER
 from jaxgrasp.robots.kinematics import tcp_and_spheres
@@ -87,10 +88,10 @@ def _clearance_group(problem, group, q, step, x_top):
     return terms.step_clearances(problem.robot, problem.arrays, q, step, grasps, h_rot, h_pos)[group]
 
 
-def _penalty(problem, group, margin):
+def _penalty(problem, group, margin, smoothing):
     def f(q, x_top, step):
         clearance, active = _clearance_group(problem, group, q, step, x_top)
-        return jnp.sum(jnp.where(active, jnp.maximum(margin - clearance, 0.0) ** 2, 0.0))
+        return penetration_penalty(clearance, margin, active, smoothing)
 
     return jax.jit(f, static_argnums=2)
 
@@ -113,6 +114,7 @@ def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
     raise AssertionError("no configuration with active pairs found")
 
 
+@pytest.mark.parametrize("smoothing", [0.0, 0.02])
 @pytest.mark.parametrize(
     ("group", "step", "arm_arm"),
     [
@@ -122,12 +124,12 @@ def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
         (4, 3, False),  # carried block - table
     ],
 )
-def test_collision_gradients_match_finite_differences(handover, group, step, arm_arm):
+def test_collision_gradients_match_finite_differences(handover, group, step, arm_arm, smoothing):
     problem = handover
     margin = 0.05  # a wide margin makes active pairs easy to find; the term's form is the same
     rng = np.random.default_rng(group)
     q = _find_active(problem, group, step, margin, rng, arm_arm=arm_arm)
-    f = _penalty(problem, group, margin)
+    f = _penalty(problem, group, margin, smoothing)
     x_top = problem.x_top_init
     assert float(f(q, x_top, step)) > 0
     grad_q, grad_top = jax.grad(f, argnums=(0, 1))(q, x_top, step)
@@ -139,3 +141,25 @@ def test_collision_gradients_match_finite_differences(handover, group, step, arm
     np.testing.assert_allclose(grad_top, fd_top, rtol=1e-5, atol=1e-9 * max(np.abs(fd_top).max(), 1.0))
     if group in (3, 4):
         assert np.abs(grad_top[:3]).max() > 0  # grasp 0 (right arm's) moves the carried block
+
+
+def test_smoothed_penalty_has_a_c2_onset_and_the_quadratic_beyond_it():
+    margin, delta = 0.01, 0.004
+    d = jnp.linspace(-0.02, 0.03, 101)
+    penalty = jax.jit(jax.vmap(lambda c, s: penetration_penalty(c, margin, smoothing=s), in_axes=(0, None)))
+    depth = margin - np.asarray(d)
+    np.testing.assert_allclose(penalty(d, 0.0), np.maximum(depth, 0.0) ** 2, rtol=1e-12, atol=0)
+    h = np.maximum(depth, 0.0)
+    expect = np.where(h < delta, h**3 / (3 * delta), h**2 - delta * h + delta**2 / 3)
+    np.testing.assert_allclose(penalty(d, delta), expect, rtol=1e-12, atol=1e-18)
+    # Curvature in the clearance: the unsmoothed one jumps from 0 to 2 where a pair enters the margin; the
+    # smoothed one rises continuously from 0 and is 2 from delta into the margin on.
+    curvature = jax.jit(jax.grad(jax.grad(lambda c, s: penetration_penalty(c, margin, smoothing=s))))
+    eps = 1e-7
+    np.testing.assert_allclose([curvature(margin - eps, 0.0), curvature(margin + eps, 0.0)], [2.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose([curvature(margin - eps, delta), curvature(margin + eps, delta)], [0.0, 0.0], atol=1e-4)
+    edge = margin - delta
+    np.testing.assert_allclose([curvature(edge + eps, delta), curvature(edge - eps, delta)], [2.0, 2.0], atol=1e-4)
+    for c in (margin, margin - delta, 0.5, -0.5):  # the branch points and both far ends stay finite
+        for s in (0.0, delta):
+            assert np.isfinite(float(curvature(c, s)))

@@ -2,6 +2,7 @@
 
 from ..scene.grasp import in_block_penalty as in_block_penalty
 from .collision import penetration_penalty as penetration_penalty
+from .collision import penetration_residual as penetration_residual
 from .collision import plane_clearance as plane_clearance
 from .collision import sphere_clearance as sphere_clearance
 from .ik import pose_error as pose_error

@@ -1,7 +1,10 @@
 """Sphere-proxy collision terms (the collision model of the paper's ref. [30]).
 
 Each pair of spheres (or a sphere and the table plane) contributes B-_margin(d) = max(0, margin - d)^2 with
-d the signed clearance between the surfaces: zero once the pair is at least `margin` apart.
+d the signed clearance between the surfaces: zero once the pair is at least `margin` apart. Its curvature jumps
+from 0 to 2 where a pair enters the margin, so the lower levels' solutions are not differentiable where contacts
+switch. `smoothing` delta > 0 makes the onset C2: with h = margin - d, h^3 / (3 delta) for h < delta, then
+h^2 - delta h + delta^2 / 3 (the paper's quadratic, shifted by delta / 2 to first order).
 """
 
 from __future__ import annotations
@@ -26,9 +29,28 @@ def plane_clearance(c: jax.Array, r: jax.Array, height: jax.Array) -> jax.Array:
     return c[..., 2] - r - height
 
 
-def penetration_penalty(clearance: jax.Array, margin: jax.Array, active: jax.Array | None = None) -> jax.Array:
-    """sum B-_margin(d) = sum max(0, margin - d)^2 over the (optionally masked) clearances."""
-    pen = jnp.square(jnp.maximum(margin - clearance, 0.0))
+def penetration_residual(clearance: jax.Array, margin: jax.Array, smoothing: jax.Array | float = 0.0) -> jax.Array:
+    """r with r^2 = B-_margin(d), elementwise; `smoothing` > 0 gives it the C2 onset described above."""
+    depth = margin - clearance
+    delta = jnp.asarray(smoothing, depth.dtype)
+
+    def smoothed(depth):
+        # Each branch sees a placeholder where another one is taken, so that every derivative stays finite.
+        in_onset = (depth > 0) & (depth < delta)
+        onset = jnp.where(in_onset, depth, 0.5 * delta) ** 1.5 / jnp.sqrt(3 * delta)
+        deep = jnp.maximum(depth, delta)
+        shifted = jnp.sqrt(deep * (deep - delta) + delta**2 / 3)  # >= delta / sqrt(3) > 0
+        return jnp.where(in_onset, onset, jnp.where(depth > 0, shifted, 0.0))
+
+    # A branch, not a select: the paper's hinge (the default) costs no more than before.
+    return jax.lax.cond(delta > 0, smoothed, lambda depth: jnp.maximum(depth, 0.0), depth)
+
+
+def penetration_penalty(
+    clearance: jax.Array, margin: jax.Array, active: jax.Array | None = None, smoothing: jax.Array | float = 0.0
+) -> jax.Array:
+    """sum B-_margin(d) over the (optionally masked) clearances (`smoothing`: see `penetration_residual`)."""
+    pen = jnp.square(penetration_residual(clearance, margin, smoothing))
     if active is not None:
         pen = jnp.where(active, pen, 0.0)
     return jnp.sum(pen)

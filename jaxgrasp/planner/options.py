@@ -29,6 +29,7 @@ class Weights:
     limits: float = 1e4  # joint-limit barriers B+ / B- (per rad^2)
     collision: float = 1e4  # sphere-pair penetration B-_margin (per m^2, per step)
     collision_margin: float = 0.01  # m: pairs closer than this are penalised
+    collision_smoothing: float = 0.0  # m: width of a C2 onset of the collision penalty (0: the paper's B-_margin)
     ik: float = 1e5  # ||K(q) - T(p)||^2 (per m^2)
     ik_rotation_scale: float = 0.1  # m per unit of ||R - R_t||_F
     grasp: float = 1e5  # in-block penalty O_grasp (per m^2)

@@ -10,7 +10,14 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..objectives import joint_limits, plane_clearance, pose_error, sphere_clearance
+from ..objectives import (
+    joint_limits,
+    penetration_penalty,
+    penetration_residual,
+    plane_clearance,
+    pose_error,
+    sphere_clearance,
+)
 from ..robots import Robot
 from ..robots.kinematics import tcp_and_spheres
 from ..scene.grasp import block_in_tcp, grasp_pose
@@ -142,7 +149,7 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
 
 
 def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None) -> jax.Array:
-    """Collision residuals r at one step, flattened: O_collision = sum r^2, r = sqrt(w) max(0, margin - d).
+    """Collision residuals r at one step, flattened: O_collision = sum r^2, r = sqrt(w) max(0, margin - d) unsmoothed.
 
     The least-squares form gives the Gauss-Newton Hessian 2 J^T J that the motion level's Newton uses.
     """
@@ -150,7 +157,8 @@ def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sph
     for k, (clearance, active) in enumerate(step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)):
         if sphere_mask is not None:
             active = active & _robot_mask(k, sphere_mask, robot, clearance.shape)
-        out.append(jnp.where(active, jnp.maximum(w.collision_margin - clearance, 0.0), 0.0).ravel())
+        depth = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
+        out.append(jnp.where(active, depth, 0.0).ravel())
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
 
 
@@ -161,14 +169,14 @@ def step_collision_groups(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weigh
     """Collision cost per pair group `(len(PAIR_GROUPS),)` at one step (for diagnostics)."""
     return jnp.stack(
         [
-            w.collision * jnp.sum(jnp.where(a, jnp.maximum(w.collision_margin - c, 0.0), 0.0) ** 2)
+            w.collision * penetration_penalty(c, w.collision_margin, a, w.collision_smoothing)
             for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
         ]
     )
 
 
 def step_collision(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
-    """O_collision at one step: sum of B-_margin(d) = max(0, margin - d)^2 over the active sphere pairs."""
+    """O_collision at one step: sum of B-_margin(d) (objectives.collision) over the active sphere pairs."""
     return jnp.sum(jnp.square(step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w, sphere_mask)))
 
 
