@@ -145,21 +145,32 @@ def test_collision_gradients_match_finite_differences(handover, group, step, arm
 
 def test_smoothed_penalty_has_a_c2_onset_and_the_quadratic_beyond_it():
     margin, delta = 0.01, 0.004
-    d = jnp.linspace(-0.02, 0.03, 101)
-    penalty = jax.jit(jax.vmap(lambda c, s: penetration_penalty(c, margin, smoothing=s), in_axes=(0, None)))
-    depth = margin - np.asarray(d)
-    np.testing.assert_allclose(penalty(d, 0.0), np.maximum(depth, 0.0) ** 2, rtol=1e-12, atol=0)
-    h = np.maximum(depth, 0.0)
+
+    def penalty(smoothing):
+        return jax.jit(lambda c: penetration_penalty(c, margin, smoothing=smoothing))
+
+    d = np.linspace(-0.02, 0.03, 101)
+    h = np.maximum(margin - d, 0.0)
+    np.testing.assert_allclose(jax.vmap(penalty(0.0))(d), h**2, rtol=1e-12, atol=0)
     expect = np.where(h < delta, h**3 / (3 * delta), h**2 - delta * h + delta**2 / 3)
-    np.testing.assert_allclose(penalty(d, delta), expect, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(jax.vmap(penalty(delta))(d), expect, rtol=1e-12, atol=1e-18)
     # Curvature in the clearance: the unsmoothed one jumps from 0 to 2 where a pair enters the margin; the
     # smoothed one rises continuously from 0 and is 2 from delta into the margin on.
-    curvature = jax.jit(jax.grad(jax.grad(lambda c, s: penetration_penalty(c, margin, smoothing=s))))
+    plain, smooth = (jax.jit(jax.grad(jax.grad(penalty(s)))) for s in (0.0, delta))
     eps = 1e-7
-    np.testing.assert_allclose([curvature(margin - eps, 0.0), curvature(margin + eps, 0.0)], [2.0, 0.0], atol=1e-9)
-    np.testing.assert_allclose([curvature(margin - eps, delta), curvature(margin + eps, delta)], [0.0, 0.0], atol=1e-4)
+    np.testing.assert_allclose([plain(margin - eps), plain(margin + eps)], [2.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose([smooth(margin - eps), smooth(margin + eps)], [0.0, 0.0], atol=1e-4)
     edge = margin - delta
-    np.testing.assert_allclose([curvature(edge + eps, delta), curvature(edge - eps, delta)], [2.0, 2.0], atol=1e-4)
+    np.testing.assert_allclose([smooth(edge + eps), smooth(edge - eps)], [2.0, 2.0], atol=1e-4)
     for c in (margin, margin - delta, 0.5, -0.5):  # the branch points and both far ends stay finite
-        for s in (0.0, delta):
-            assert np.isfinite(float(curvature(c, s)))
+        assert np.isfinite(float(plain(c))) and np.isfinite(float(smooth(c)))
+
+
+def test_collision_smoothing_is_static_and_read_from_the_solver_table():
+    from jaxgrasp.planner.options import PlanOptions, Weights
+
+    options = PlanOptions.from_dict({"collision_smoothing": 0.005})
+    assert options.weights.collision_smoothing == 0.005
+    # Part of the tree structure (a recompile), not a leaf: the penalty's form is chosen while tracing.
+    assert len(jax.tree.leaves(options.weights)) == len(jax.tree.leaves(Weights()))
+    assert jax.tree.structure(options.weights) != jax.tree.structure(Weights())

@@ -29,25 +29,22 @@ def plane_clearance(c: jax.Array, r: jax.Array, height: jax.Array) -> jax.Array:
     return c[..., 2] - r - height
 
 
-def penetration_residual(clearance: jax.Array, margin: jax.Array, smoothing: jax.Array | float = 0.0) -> jax.Array:
-    """r with r^2 = B-_margin(d), elementwise; `smoothing` > 0 gives it the C2 onset described above."""
+def penetration_residual(clearance: jax.Array, margin: jax.Array, smoothing: float = 0.0) -> jax.Array:
+    """r with r^2 = B-_margin(d), elementwise; `smoothing` > 0 (a Python float) gives it the C2 onset above."""
     depth = margin - clearance
+    if not smoothing > 0:  # static: the paper's hinge
+        return jnp.maximum(depth, 0.0)
     delta = jnp.asarray(smoothing, depth.dtype)
-
-    def smoothed(depth):
-        # Each branch sees a placeholder where another one is taken, so that every derivative stays finite.
-        in_onset = (depth > 0) & (depth < delta)
-        onset = jnp.where(in_onset, depth, 0.5 * delta) ** 1.5 / jnp.sqrt(3 * delta)
-        deep = jnp.maximum(depth, delta)
-        shifted = jnp.sqrt(deep * (deep - delta) + delta**2 / 3)  # >= delta / sqrt(3) > 0
-        return jnp.where(in_onset, onset, jnp.where(depth > 0, shifted, 0.0))
-
-    # A branch, not a select: the paper's hinge (the default) costs no more than before.
-    return jax.lax.cond(delta > 0, smoothed, lambda depth: jnp.maximum(depth, 0.0), depth)
+    # Each branch sees a placeholder where another one is taken, so that every derivative stays finite.
+    in_onset = (depth > 0) & (depth < delta)
+    onset = jnp.where(in_onset, depth, 0.5 * delta) ** 1.5 / jnp.sqrt(3 * delta)
+    deep = jnp.maximum(depth, delta)
+    shifted = jnp.sqrt(deep * (deep - delta) + delta**2 / 3)  # >= delta / sqrt(3) > 0
+    return jnp.where(in_onset, onset, jnp.where(depth > 0, shifted, 0.0))
 
 
 def penetration_penalty(
-    clearance: jax.Array, margin: jax.Array, active: jax.Array | None = None, smoothing: jax.Array | float = 0.0
+    clearance: jax.Array, margin: jax.Array, active: jax.Array | None = None, smoothing: float = 0.0
 ) -> jax.Array:
     """sum B-_margin(d) over the (optionally masked) clearances (`smoothing`: see `penetration_residual`)."""
     pen = jnp.square(penetration_residual(clearance, margin, smoothing))

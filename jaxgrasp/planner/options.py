@@ -19,7 +19,7 @@ BATCH_LOOPS = ("flat", "nested")
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Weights:
-    """Objective weights and tolerances; every field is a traced array leaf.
+    """Objective weights and tolerances; every field but `collision_smoothing` is a traced array leaf.
 
     Units: configurations in rad, lengths in m. Motion terms are time-normalised (see objectives.motion).
     """
@@ -29,7 +29,9 @@ class Weights:
     limits: float = 1e4  # joint-limit barriers B+ / B- (per rad^2)
     collision: float = 1e4  # sphere-pair penetration B-_margin (per m^2, per step)
     collision_margin: float = 0.01  # m: pairs closer than this are penalised
-    collision_smoothing: float = 0.0  # m: width of a C2 onset of the collision penalty (0: the paper's B-_margin)
+    # m: width of a C2 onset of the collision penalty (0: the paper's B-_margin). Static, unlike the rest: it
+    # picks the penalty's form, and a traced choice made the default form cost 15-20% more per plan.
+    collision_smoothing: float = dataclasses.field(default=0.0, metadata=dict(static=True))
     ik: float = 1e5  # ||K(q) - T(p)||^2 (per m^2)
     ik_rotation_scale: float = 0.1  # m per unit of ||R - R_t||_F
     grasp: float = 1e5  # in-block penalty O_grasp (per m^2)
