@@ -157,8 +157,8 @@ def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sph
     for k, (clearance, active) in enumerate(step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)):
         if sphere_mask is not None:
             active = active & _robot_mask(k, sphere_mask, robot, clearance.shape)
-        depth = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
-        out.append(jnp.where(active, depth, 0.0).ravel())
+        residual = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
+        out.append(jnp.where(active, residual, 0.0).ravel())
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
 
 
