@@ -2,8 +2,8 @@
 
 Plans a bundled scene for `--iterations` top-level iterations, then evaluates the reduced objective
 F(x + t d), d = -g / |g|, on a grid of t, with the lower levels re-solved two ways: warm-started from the plan's
-own lower solutions (what the solver's line search does) and cold, from the initial guess
-(`PlanningProblem.top_objective`). Also checks dF/dt at t = 0 against central differences. float64.
+own lower solutions (what the solver's line search does; `top_objective(x, warm=plan)`) and cold, from the
+initial guess (`top_objective(x)`). Also checks dF/dt at t = 0 against central differences. float64.
 
     .venv/bin/python benchmarks/line_scan.py --scene yumi_flip --steps 12 --iterations 12
 """
@@ -22,7 +22,6 @@ import numpy as np  # noqa: E402
 
 from jaxgrasp import PlanningProblem  # noqa: E402
 from jaxgrasp.bench import load_suite  # noqa: E402
-from jaxgrasp.planner.levels import tolerances  # noqa: E402
 from jaxgrasp.planner.plan import scene_options  # noqa: E402
 from jaxgrasp.scene import with_steps  # noqa: E402
 
@@ -45,25 +44,22 @@ def main() -> None:
         flush=True,
     )
 
-    arrays, weights = problem.arrays, problem.weights
-    stack = problem.levels.problem(problem.static_options)
-    params, tols = (arrays, weights), tolerances(weights)
-    reduced = jax.jit(lambda x, warm: stack.reduced_objective(2, x, warm, (), params, tols))
-    gradient = jax.jit(jax.grad(lambda x, warm: stack.reduced_objective(2, x, warm, (), params, tols)))
     x = jnp.asarray(plan.x_top)
-    # The plan's lower solutions: the motion level's pinned entries are placeholders (zero at its optimum).
-    warm = (jnp.where(arrays.pinned, 0.0, jnp.asarray(plan.trajectory)), jnp.asarray(plan.x_pose))
-    f_warm, f_cold = float(reduced(x, warm)), float(problem.top_objective(x))
-    g = np.asarray(gradient(x, warm))
+
+    def reduced(x_top):  # warm: from the plan's own lower solutions
+        return float(problem.top_objective(x_top, warm=plan))
+
+    f_warm, f_cold = reduced(x), float(problem.top_objective(x))
+    g = np.asarray(problem.top_gradient(x, warm=plan))
     slope = -float(np.linalg.norm(g))
     d = jnp.asarray(g / slope)
     print(f"F at the iterate: warm {f_warm:.6g}, cold {f_cold:.6g}; |g| {-slope:.6g}", flush=True)
     for h in (1e-5, 1e-6):
-        fd = (float(reduced(x + h * d, warm)) - float(reduced(x - h * d, warm))) / (2 * h)
+        fd = (reduced(x + h * d) - reduced(x - h * d)) / (2 * h)
         print(f"dF/dt: analytic {slope:.7g}, central difference (h = {h:g}) {fd:.7g}", flush=True)
     print("t, warm F(t) - F(0), cold F(t) - F_cold(0), linear model", flush=True)
     for t in np.linspace(0.0, args.t_max, 21):
-        warm_t = float(reduced(x + t * d, warm)) - f_warm
+        warm_t = reduced(x + t * d) - f_warm
         cold_t = float(problem.top_objective(x + t * d)) - f_cold
         print(f"{t:.2e}  {warm_t:+.6e}  {cold_t:+.6e}  {t * slope:+.6e}", flush=True)
 

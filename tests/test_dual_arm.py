@@ -2,13 +2,15 @@
 terms have the gradients finite differences give. These evaluate single time steps (no solve), so they
 compile in seconds."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jaxgrasp import PlanningProblem
-from jaxgrasp.objectives import penetration_penalty
+from jaxgrasp.objectives import joint_limits, penetration_penalty
 from jaxgrasp.planner import terms
 from jaxgrasp.planner.layout import CARRIED, HANDOVER
 from jaxgrasp.robots.kinematics import tcp_and_spheres
@@ -166,11 +168,43 @@ def test_smoothed_penalty_has_a_c2_onset_and_the_quadratic_beyond_it():
         assert np.isfinite(float(plain(c))) and np.isfinite(float(smooth(c)))
 
 
-def test_collision_smoothing_is_static_and_read_from_the_solver_table():
+def test_smoothed_joint_limits_have_a_c2_onset_on_both_sides():
+    q_min, q_max, delta = np.array([-1.0]), np.array([2.0]), 0.01
+
+    def limits(smoothing):
+        return jax.jit(lambda q: joint_limits(q[None], q_min, q_max, smoothing))
+
+    q = np.linspace(-1.05, 2.05, 311)
+    h = np.maximum(q - q_max, 0.0) + np.maximum(q_min - q, 0.0)  # how far past a limit
+    np.testing.assert_allclose(jax.vmap(limits(0.0))(q), h**2, rtol=1e-12, atol=0)
+    expect = np.where(h < delta, h**3 / (3 * delta), h**2 - delta * h + delta**2 / 3)
+    np.testing.assert_allclose(jax.vmap(limits(delta))(q), expect, rtol=1e-12, atol=1e-18)
+    plain, smooth = (jax.jit(jax.grad(jax.grad(limits(s)))) for s in (0.0, delta))
+    eps = 1e-7
+    for limit, inward in ((q_max[0], -1.0), (q_min[0], 1.0)):
+        np.testing.assert_allclose([plain(limit - inward * eps), plain(limit + inward * eps)], [2.0, 0.0], atol=1e-9)
+        np.testing.assert_allclose([smooth(limit - inward * eps), smooth(limit + inward * eps)], [0.0, 0.0], atol=1e-4)
+
+
+@pytest.mark.parametrize("smoothing", [0.0, 0.02])
+def test_motion_residuals_square_to_the_motion_objective_past_the_limits(handover, smoothing):
+    """The motion level's Gauss-Newton residuals and its objective describe the same limit barrier."""
+    problem = handover
+    w = dataclasses.replace(problem.weights, limits_smoothing=smoothing, collision=jnp.asarray(0.0))
+    q = problem.arrays.q_max + jnp.linspace(-0.05, 0.05, problem.layout.dof)  # some joints past their limits
+    x_top = problem.x_top_init
+    residuals = problem.levels.motion_step_residuals(q, 3, x_top, (problem.arrays, w))
+    barrier = w.limits * joint_limits(q, problem.arrays.q_min, problem.arrays.q_max, smoothing)
+    assert float(barrier) > 0
+    np.testing.assert_allclose(float(jnp.sum(residuals**2)), float(barrier), rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["collision_smoothing", "limits_smoothing"])
+def test_smoothing_is_static_and_read_from_the_solver_table(name):
     from jaxgrasp.planner.options import PlanOptions, Weights
 
-    options = PlanOptions.from_dict({"collision_smoothing": 0.005})
-    assert options.weights.collision_smoothing == 0.005
-    # Part of the tree structure (a recompile), not a leaf: the penalty's form is chosen while tracing.
+    options = PlanOptions.from_dict({name: 0.005})
+    assert getattr(options.weights, name) == 0.005
+    # Part of the tree structure (a recompile), not a leaf: the barrier's form is chosen while tracing.
     assert len(jax.tree.leaves(options.weights)) == len(jax.tree.leaves(Weights()))
     assert jax.tree.structure(options.weights) != jax.tree.structure(Weights())

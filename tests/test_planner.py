@@ -80,6 +80,27 @@ def test_sensitivities_match_finite_differences(gradient_problem):
             assert np.linalg.norm(np.asarray(jac)[..., i] - fd) <= 1e-5 * max(np.linalg.norm(fd), 1e-3)
 
 
+def test_warm_rederivatives_continue_the_plans_own_branch(gradient_problem):
+    """Started from a plan's lower solutions, the re-solved objective is the plan's own, and near the plan its
+    gradient matches central differences of re-solves started the same way."""
+    problem = gradient_problem
+    result = problem.solve()
+    x = jnp.asarray(result.x_top)
+    np.testing.assert_allclose(float(problem.top_objective(x, warm=result)), result.objective, rtol=1e-9)
+    # The plan's grasp lies on the edge of its in-block region, where the penalty's curvature jumps from 0 to
+    # 2e5 and central differences across it are off by ~1e5 h. A point a few millimetres inside avoids that.
+    x = x - jnp.sign(x) * jnp.array([0.004, 0.001, 0.0])
+    grad = np.asarray(problem.top_gradient(x, warm=result))
+    h = 1e-5
+    fd = np.array(
+        [
+            (problem.top_objective(x + h * e, warm=result) - problem.top_objective(x - h * e, warm=result)) / (2 * h)
+            for e in np.eye(3)
+        ]
+    )
+    assert np.linalg.norm(grad - fd) <= 1e-5 * np.linalg.norm(fd), (grad, fd)
+
+
 @pytest.fixture(scope="module")
 def blocked_results():
     problem = PlanningProblem(blocked_center_scene())

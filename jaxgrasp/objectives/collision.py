@@ -3,14 +3,15 @@
 Each pair of spheres (or a sphere and the table plane) contributes B-_margin(d) = max(0, margin - d)^2 with
 d the signed clearance between the surfaces: zero once the pair is at least `margin` apart. Its curvature jumps
 from 0 to 2 where a pair enters the margin, so the lower levels' solutions are not differentiable where contacts
-switch. `smoothing` delta > 0 makes the onset C2: with h = margin - d, h^3 / (3 delta) for h < delta, then
-h^2 - delta h + delta^2 / 3 (the paper's quadratic, shifted by delta / 2 to first order).
+switch. `smoothing` delta > 0 makes the onset C2 (`barrier.hinge_residual` with h = margin - d).
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+
+from .barrier import hinge_residual
 
 
 def _safe_norm(v: jax.Array) -> jax.Array:
@@ -31,16 +32,7 @@ def plane_clearance(c: jax.Array, r: jax.Array, height: jax.Array) -> jax.Array:
 
 def penetration_residual(clearance: jax.Array, margin: jax.Array, smoothing: float = 0.0) -> jax.Array:
     """r with r^2 = B-_margin(d), elementwise; `smoothing` > 0 (a Python float) gives it the C2 onset above."""
-    depth = margin - clearance
-    if not smoothing > 0:  # static: the paper's hinge
-        return jnp.maximum(depth, 0.0)
-    delta = jnp.asarray(smoothing, depth.dtype)
-    # Each branch sees a placeholder where another one is taken, so that every derivative stays finite.
-    in_onset = (depth > 0) & (depth < delta)
-    onset = jnp.where(in_onset, depth, 0.5 * delta) ** 1.5 / jnp.sqrt(3 * delta)
-    deep = jnp.maximum(depth, delta)
-    shifted = jnp.sqrt(deep * (deep - delta) + delta**2 / 3)  # >= delta / sqrt(3) > 0
-    return jnp.where(in_onset, onset, jnp.where(depth > 0, shifted, 0.0))
+    return hinge_residual(margin - clearance, smoothing)
 
 
 def penetration_penalty(

@@ -11,7 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..scene.grasp import unilateral_above, unilateral_below
+from .barrier import hinge_residual
 
 
 def smoothness(q: jax.Array) -> jax.Array:
@@ -31,6 +31,14 @@ def slowness(q: jax.Array, velocity_weights: jax.Array) -> jax.Array:
     return n * jnp.sum(velocity_weights * jnp.square(q[1:] - q[:-1]))
 
 
-def joint_limits(q: jax.Array, q_min: jax.Array, q_max: jax.Array) -> jax.Array:
+def joint_limit_residuals(q: jax.Array, q_min: jax.Array, q_max: jax.Array, smoothing: float = 0.0) -> jax.Array:
+    """r `(..., dof)` with r^2 = B+_{q_max}(q) + B-_{q_min}(q) per joint (`smoothing`: `barrier.hinge_residual`).
+
+    A joint is past at most one of its limits (q_max - q_min > 2 delta), so the two hinges add without overlap.
+    """
+    return hinge_residual(q - q_max, smoothing) + hinge_residual(q_min - q, smoothing)
+
+
+def joint_limits(q: jax.Array, q_min: jax.Array, q_max: jax.Array, smoothing: float = 0.0) -> jax.Array:
     """O_limits = sum_j B+_{q_max,j}(q_j) + B-_{q_min,j}(q_j) over all leading axes of q `(..., dof)`."""
-    return jnp.sum(unilateral_above(q, q_max) + unilateral_below(q, q_min))
+    return jnp.sum(jnp.square(joint_limit_residuals(q, q_min, q_max, smoothing)))

@@ -43,8 +43,7 @@ class PlannerLevels:
         """Residuals r of one step's limit and collision terms (their sum of squares)."""
         arrays, w = params
         grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
-        q_min, q_max = arrays.q_min.astype(q_i.dtype), arrays.q_max.astype(q_i.dtype)
-        limit = jnp.sqrt(w.limits) * (jnp.maximum(q_i - q_max, 0.0) + jnp.minimum(q_i - q_min, 0.0))
+        limit = jnp.sqrt(w.limits) * terms.limit_residuals(arrays, q_i, w)
         collision = terms.step_residuals(self.robot, arrays, q_i, step, grasps, h_rot, h_pos, w)
         return jnp.concatenate([limit, collision])
 
@@ -61,7 +60,7 @@ class PlannerLevels:
         return dict(
             smooth=w.smooth * smoothness(q),
             slow=w.slow * slowness(q, arrays.velocity_weights.astype(q.dtype)),
-            limits=w.limits * terms.limits(arrays, q),
+            limits=w.limits * terms.limits(arrays, q, w),
             collision=jnp.sum(collision),
         )
 
@@ -126,7 +125,7 @@ class PlannerLevels:
         rest = w.rest * jnp.sum((q_kf - arrays.q_home.astype(q_kf.dtype)) ** 2)
         return (
             w.ik * terms.keyframe_ik(self.robot, layout, arrays, x_pose, x_top, w)
-            + w.limits * terms.limits(arrays, q_kf)
+            + w.limits * terms.limits(arrays, q_kf, w)
             + w.keyframe_collision * jnp.sum(collision)
             + rest
         )

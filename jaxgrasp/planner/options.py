@@ -19,7 +19,7 @@ BATCH_LOOPS = ("flat", "nested")
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Weights:
-    """Objective weights and tolerances; every field but `collision_smoothing` is a traced array leaf.
+    """Objective weights and tolerances; every field but the two `*_smoothing` is a traced array leaf.
 
     Units: configurations in rad, lengths in m. Motion terms are time-normalised (see objectives.motion).
     """
@@ -27,6 +27,8 @@ class Weights:
     smooth: float = 1.0  # O_smooth, squared joint acceleration integrated over the motion
     slow: float = 1.0  # O_slow, squared joint velocity next to keyframes
     limits: float = 1e4  # joint-limit barriers B+ / B- (per rad^2)
+    # rad: width of a C2 onset of the joint-limit barriers (0: the paper's); static like collision_smoothing.
+    limits_smoothing: float = dataclasses.field(default=0.0, metadata=dict(static=True))
     collision: float = 1e4  # sphere-pair penetration B-_margin (per m^2, per step)
     collision_margin: float = 0.01  # m: pairs closer than this are penalised
     # m: width of a C2 onset of the collision penalty (0: the paper's B-_margin). Static, unlike the rest: it

@@ -70,17 +70,35 @@ class PlanningProblem:
         return self.arrays.x_top_init
 
     # -- derivatives of the top level -------------------------------------------------------------------
-    def top_objective(self, x_top: jax.Array) -> jax.Array:
-        """O_grasp(x_top) with the pose and motion levels re-solved (warm-started from the initial guess)."""
-        return _top_objective(self.levels, self.static_options, self.arrays, self.weights, x_top)
+    # The lower levels can have several local minima (a trajectory passing an obstacle left or right). Solved
+    # from the initial guess they may land on another branch than a plan's own solver did, which continued
+    # from its previous iterate; `warm=result` starts them from that plan's trajectory and keyframes instead.
+    def top_objective(self, x_top: jax.Array, warm: PlanResult | None = None) -> jax.Array:
+        """O_grasp(x_top) with the pose and motion levels re-solved (from the initial guess, or from `warm`)."""
+        return _top_objective(
+            self.levels, self.static_options, self.arrays, self.weights, x_top, self._lowers(x_top, warm)
+        )
 
-    def top_gradient(self, x_top: jax.Array) -> jax.Array:
+    def top_gradient(self, x_top: jax.Array, warm: PlanResult | None = None) -> jax.Array:
         """Exact total gradient dO_grasp/dx_top through the re-solved lower levels (implicit sensitivities)."""
-        return _top_gradient(self.levels, self.static_options, self.arrays, self.weights, x_top)
+        return _top_gradient(
+            self.levels, self.static_options, self.arrays, self.weights, x_top, self._lowers(x_top, warm)
+        )
 
-    def lower_solution(self, x_top: jax.Array):
-        """(x_motion, x_pose) re-solved for x_top (differentiable)."""
-        return _lower_solution(self.levels, self.static_options, self.arrays, self.weights, x_top)
+    def lower_solution(self, x_top: jax.Array, warm: PlanResult | None = None):
+        """(x_motion, x_pose) re-solved for x_top (differentiable; started as in `top_objective`)."""
+        return _lower_solution(
+            self.levels, self.static_options, self.arrays, self.weights, x_top, self._lowers(x_top, warm)
+        )
+
+    def _lowers(self, x_top: jax.Array, warm: PlanResult | None):
+        if warm is None:  # a start, not a function of x_top: no derivative flows through it
+            x_top = jax.lax.stop_gradient(x_top)
+            return _cold_lowers(self.levels, self.static_options, self.arrays, self.weights, x_top)
+        dtype = self.arrays.q_home.dtype
+        # The motion level's pinned entries are placeholders (zero at its optimum); the keyframes hold them.
+        x_motion = jnp.where(self.arrays.pinned, 0.0, jnp.asarray(warm.trajectory, dtype))
+        return x_motion, jnp.asarray(warm.x_pose, dtype)
 
     # -- solving ----------------------------------------------------------------------------------------
     def start_guesses(self, starts: int) -> tuple[jax.Array, jax.Array]:
@@ -270,27 +288,25 @@ def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, 
 
 
 # -- jitted derivative helpers ------------------------------------------------------------------------------
-def _warm(levels, options, arrays, weights, x_top):
-    x_motion, x_pose = lower_warm_start(
-        levels, options, arrays, weights, jax.lax.stop_gradient(x_top), home_pose(levels.layout, arrays)
-    )
-    return x_motion, x_pose
+@functools.partial(jax.jit, static_argnums=(0, 1))
+@full_precision
+def _cold_lowers(levels, options, arrays, weights, x_top):
+    # A separate program: warm and cold re-solves then share one compiled objective (and gradient).
+    return lower_warm_start(levels, options, arrays, weights, x_top, home_pose(levels.layout, arrays))
 
 
-def _top_objective_impl(levels, options, arrays, weights, x_top):
+def _top_objective_impl(levels, options, arrays, weights, x_top, lowers):
     problem = levels.problem(options)
-    warm = _warm(levels, options, arrays, weights, x_top)
-    return problem.reduced_objective(2, x_top, warm, (), (arrays, weights), tolerances(weights))
+    return problem.reduced_objective(2, x_top, lowers, (), (arrays, weights), tolerances(weights))
 
 
 _top_objective = jax.jit(full_precision(_top_objective_impl), static_argnums=(0, 1))
 _top_gradient = jax.jit(jax.jacfwd(full_precision(_top_objective_impl), argnums=4), static_argnums=(0, 1))
 
 
-def _lower_solution_impl(levels, options, arrays, weights, x_top):
+def _lower_solution_impl(levels, options, arrays, weights, x_top, lowers):
     problem = levels.problem(options)
-    warm = _warm(levels, options, arrays, weights, x_top)
-    return problem.lower_solution(2, x_top, warm, (), (arrays, weights), tolerances(weights))
+    return problem.lower_solution(2, x_top, lowers, (), (arrays, weights), tolerances(weights))
 
 
 _lower_solution = jax.jit(full_precision(_lower_solution_impl), static_argnums=(0, 1))

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 
 from ..objectives import (
+    joint_limit_residuals,
     joint_limits,
     penetration_penalty,
     penetration_residual,
@@ -204,5 +205,9 @@ def min_clearance(robot, arrays, q, step, grasps, h_rot, h_pos):
     )
 
 
-def limits(arrays: ProblemArrays, q):
-    return joint_limits(q, arrays.q_min.astype(q.dtype), arrays.q_max.astype(q.dtype))
+def limit_residuals(arrays: ProblemArrays, q, w: Weights):
+    return joint_limit_residuals(q, arrays.q_min.astype(q.dtype), arrays.q_max.astype(q.dtype), w.limits_smoothing)
+
+
+def limits(arrays: ProblemArrays, q, w: Weights):
+    return joint_limits(q, arrays.q_min.astype(q.dtype), arrays.q_max.astype(q.dtype), w.limits_smoothing)
