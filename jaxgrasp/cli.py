@@ -1,4 +1,4 @@
-"""The `jaxgrasp` command line: info, check, plan, bench."""
+"""The `jaxgrasp` command line: info, check, plan, render, bench."""
 
 from __future__ import annotations
 
@@ -101,6 +101,48 @@ def _plan(args) -> int:
     from .viz.outputs import write_plan_outputs
 
     for path in write_plan_outputs(result, scene, out, render=not args.no_render):
+        print(f"wrote {path}")
+    return 0
+
+
+def _render(args) -> int:
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)  # plan.json holds float64 numbers
+    from .errors import PlanFileError
+    from .planner import PlanningProblem, PlanOptions, PlanResult
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    plan = PlanResult.load_json(args.plan)
+    if (plan.scene, plan.robot) != (scene.name, scene.robot):
+        raise PlanFileError(
+            f"{args.plan} is a plan of scene {plan.scene!r} ({plan.robot}), but {args.scene} is scene "
+            f"{scene.name!r} ({scene.robot}); pass the scene file the plan was made from"
+        )
+    steps = len(plan.trajectory) - 1
+    if steps != scene.steps:  # planned with --steps: the same rescaled timeline
+        scene = _with_steps(scene, steps)
+    problem = PlanningProblem(scene, PlanOptions.from_dict(scene.solver))
+    expected = dict(
+        trajectory=(steps + 1, problem.robot.dof), x_top=(problem.layout.num_top,), x_pose=(problem.layout.pose_size,)
+    )
+    for name, shape in expected.items():
+        if getattr(plan, name).shape != shape:
+            raise PlanFileError(
+                f"{args.plan}: {name} has shape {getattr(plan, name).shape}, the scene needs {shape}; "
+                "the scene file has changed since the plan was made, or it is another scene's plan"
+            )
+    if not np.all(np.isfinite(plan.trajectory)):
+        raise PlanFileError(
+            f"{args.plan}: the trajectory has non-finite entries (status {plan.status}); nothing to show"
+        )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from .viz.outputs import write_plan_pictures
+
+    for path in write_plan_pictures(plan, scene, out, problem=problem):
         print(f"wrote {path}")
     return 0
 
@@ -239,6 +281,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
     p.add_argument("--no-render", action="store_true", help="skip the MuJoCo pictures")
     p.set_defaults(run=_plan)
+    p = sub.add_parser("render", help="pictures of a saved plan.json, without planning again")
+    p.add_argument("scene", help="the scene file the plan was made from")
+    p.add_argument("plan", help="plan.json written by jaxgrasp plan")
+    p.add_argument("--out", default="out/plan", help="output folder (default out/plan)")
+    p.set_defaults(run=_render)
     p = sub.add_parser("bench", help="multi-start benchmark: K starts per scene, sharded over the devices")
     p.add_argument("--starts", type=int, nargs="+", default=[1, 4, 16], help="K: one batch per value (default 1 4 16)")
     p.add_argument(

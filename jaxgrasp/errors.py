@@ -11,3 +11,7 @@ class RobotError(JaxgraspError):
 
 class SceneError(JaxgraspError):
     """A scene file with a missing, malformed or inconsistent field."""
+
+
+class PlanFileError(JaxgraspError):
+    """A plan file that is not a plan.json of `jaxgrasp plan`, or not a plan of the scene it is used with."""

@@ -1,8 +1,9 @@
 """The `jaxgrasp` command line, in process (`main(argv)`) and once as the installed console script.
 
-`plan` is not run here (slow; tested with the planner).
+`plan` is not run here (slow; tested with the planner), nor a successful `render` (it needs a plan).
 """
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -157,3 +158,63 @@ def test_exact_hessian_warns_of_a_low_memory_map_limit(capsys, tmp_path, limit, 
     err = capsys.readouterr().err
     assert (f"vm.max_map_count is {limit}" in err) == warned
     assert ("sudo sysctl vm.max_map_count=262144" in err) == warned
+
+
+def _saved_plan(tmp_path, **fields) -> Path:
+    """A plan.json with every field of PlanResult (the values of a 1-grasp UR5 plan at n = 8), `fields` replaced."""
+    plan = dict(
+        scene="tiny",
+        robot="ur5",
+        status="converged",
+        solver_status="converged",
+        grasps=[dict(task=0, block="b1", arm="arm", x=0.0, y=0.0, theta=0.0, inside=True)],
+        handovers=[],
+        keyframes=[dict(arm="arm", step=0, kind="pick", task=0, q=[0.0] * 6)],
+        joint_names=list(UR5_JOINTS),
+        arm_joints=dict(arm=list(range(6))),
+        trajectory=[[0.0] * 6] * 9,
+        objective=1.0,
+        iterations=0,
+        history=dict(objective=[1.0], grad_norm=[1.0], step_size=[1.0], inner_iterations=[1]),
+        costs={},
+        ik_position_error_mm=[0.0, 0.0],
+        ik_angle_error_deg=[0.0, 0.0],
+        clearance=[0.01] * 9,
+        solve_time_s=0.0,
+        compile_time_s=0.0,
+        starts=dict(objectives=[1.0], statuses=["converged"], best=0),
+        x_top=[0.0] * 3,
+        x_pose=[0.0] * 12,
+    )
+    plan.update(fields)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan))
+    return path
+
+
+@pytest.mark.parametrize(
+    "plan, message",
+    [
+        ("not json", "not JSON"),
+        (dict(scene="tiny"), "no field 'robot'"),
+        (dict(trajectory=[[0.0, "a"]]), "field 'trajectory' is not a numeric array"),
+        (dict(scene="other"), "is a plan of scene 'other' (ur5), but"),
+        (dict(trajectory=[[0.0] * 5] * 9), "trajectory has shape (9, 5), the scene needs (9, 6)"),
+        (dict(trajectory=[[None] * 6] * 9), "non-finite"),
+    ],
+)
+def test_render_rejects_a_plan_that_is_not_one_of_the_scene(capsys, tmp_path, plan, message):
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(SCENE.format(steps=8, solver=""))
+    if plan == "not json":
+        path = tmp_path / "plan.json"
+        path.write_text("{")
+    elif plan == dict(scene="tiny"):
+        path = tmp_path / "plan.json"
+        path.write_text(json.dumps(plan))
+    else:
+        path = _saved_plan(tmp_path, **plan)
+    out = tmp_path / "pictures"
+    assert main(["render", str(scene), str(path), "--out", str(out)]) == 2
+    assert message in _error_line(capsys)
+    assert not out.exists()  # nothing written half-way

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxgrasp import PlanningProblem, PlanOptions, replan
+from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, replan
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.starts import (
     default_chunk,
@@ -108,6 +108,15 @@ def blocked_results():
     # top level at once, while the pose and motion levels are still solved (a traced change: no recompile).
     frozen = PlanningProblem(blocked_center_scene(), PlanOptions().replace(tol_grasp=float("inf")))
     return problem.solve(), frozen.solve()
+
+
+def test_a_saved_plan_loads_back_as_it_was(blocked_results, tmp_path):
+    optimized, _ = blocked_results
+    optimized.save_json(tmp_path / "plan.json")
+    loaded = PlanResult.load_json(tmp_path / "plan.json")
+    assert loaded.to_dict() == optimized.to_dict()
+    for name in ("trajectory", "x_top", "x_pose", "clearance"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(optimized, name))
 
 
 def test_optimized_grasp_avoids_the_obstacle_that_blocks_the_centre_grasp(blocked_results):

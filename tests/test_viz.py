@@ -2,6 +2,7 @@
 
 import importlib
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,3 +167,23 @@ def test_plots_write_pngs(tmp_path):
     plot_velocity_sq({"fixed grasp": trajectory, "optimized grasp": 0.5 * trajectory}, tmp_path / "vel.png")
     for name in ("conv.png", "joints.png", "vel.png"):
         _assert_png(tmp_path / name)
+
+
+@needs_gl
+def test_render_command_pictures_a_saved_plan(tmp_path, capsys):
+    """`jaxgrasp render` draws a plan.json of a bundled scene planned at n = 12 (the CLI finds the n itself)."""
+    from jaxgrasp import PlanningProblem, load_scene
+    from jaxgrasp.cli import main
+    from jaxgrasp.scene import with_steps
+
+    scene_file = Path(__file__).resolve().parent.parent / "assets" / "scenes" / "ur5_blocked_center.toml"
+    # n = 12 with one block and one obstacle: the layout test_planner compiles, so a full run reuses its solve.
+    PlanningProblem(with_steps(load_scene(scene_file), 12)).solve().save_json(tmp_path / "plan.json")
+    out = tmp_path / "pictures"
+    assert main(["render", str(scene_file), str(tmp_path / "plan.json"), "--out", str(out)]) == 0
+    names = ("convergence.png", "joints.png", "plan.gif", "keyframes.png")
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)
+    strip = np.asarray(Image.open(out / "keyframes.png").convert("RGB"))
+    assert strip.shape[0] > 100 and strip.std() > 10  # a picture, not a blank frame
+    printed = capsys.readouterr().out
+    assert all(f"wrote {out / name}" in printed for name in names)

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import PlanFileError
+
 STATUS_NAMES = {
     0: "converged",
     1: "max_iterations",
@@ -74,6 +76,41 @@ class PlanResult:
 
     def save_json(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+
+    @classmethod
+    def load_json(cls, path: str | Path) -> PlanResult:
+        """A plan written by `save_json` (`jaxgrasp plan`'s plan.json); PlanFileError if the file is not one."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except OSError as err:
+            raise PlanFileError(f"{path}: cannot read it ({err.strerror})") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise PlanFileError(f"{path}: not JSON ({err}); expected a plan.json written by `jaxgrasp plan`") from None
+        names = [f.name for f in dataclasses.fields(cls)]
+        missing = [name for name in names if not isinstance(data, dict) or name not in data]
+        if missing:
+            raise PlanFileError(
+                f"{path}: no field {missing[0]!r}; expected a plan.json written by `jaxgrasp plan` (or save_json)"
+            )
+        values = {name: data[name] for name in names}
+
+        def array(value, where):
+            try:  # JSON has no NaN: save_json wrote non-finite numbers as null, which float arrays read as NaN
+                return np.array(value, dtype=float)
+            except (TypeError, ValueError):
+                raise PlanFileError(f"{path}: field {where!r} is not a numeric array") from None
+
+        for name in ("trajectory", "ik_position_error_mm", "ik_angle_error_deg", "clearance", "x_top", "x_pose"):
+            values[name] = array(values[name], name)
+        values["history"] = {key: array(v, f"history.{key}") for key, v in dict(values["history"]).items()}
+        for i, keyframe in enumerate(values["keyframes"]):
+            keyframe["q"] = array(keyframe["q"], f"keyframes[{i}].q")
+        for i, handover in enumerate(values["handovers"]):
+            for key in ("position", "quat"):
+                handover[key] = array(handover[key], f"handovers[{i}].{key}")
+        values["starts"] = dict(values["starts"], objectives=array(values["starts"]["objectives"], "starts.objectives"))
+        return cls(**values)
 
 
 def feasible(ik_mm, ik_deg, min_clearance) -> bool:

@@ -15,18 +15,26 @@ from .plots import plot_convergence, plot_joints
 def write_plan_outputs(
     result: PlanResult, scene: Scene, out: Path, render: bool = True, problem: PlanningProblem | None = None
 ) -> list[Path]:
-    """Write plan.json, convergence.png, joints.png and (with `render`) plan.gif and keyframes.png."""
+    """Write plan.json, then the pictures of `write_plan_pictures`."""
     out = Path(out)
-    paths = [out / "plan.json", out / "convergence.png", out / "joints.png"]
-    result.save_json(paths[0])
+    result.save_json(out / "plan.json")
+    return [out / "plan.json", *write_plan_pictures(result, scene, out, render, problem)]
+
+
+def write_plan_pictures(
+    result: PlanResult, scene: Scene, out: Path, render: bool = True, problem: PlanningProblem | None = None
+) -> list[Path]:
+    """Write convergence.png, joints.png and (with `render`) plan.gif and keyframes.png."""
+    out = Path(out)
+    paths = [out / "convergence.png", out / "joints.png"]
     plot_convergence(
         np.asarray(result.history["objective"]),
         np.asarray(result.history["grad_norm"]),
-        paths[1],
+        paths[0],
         title=f"{scene.name}: top-level objective",
     )
     plot_joints(
-        result.trajectory, result.joint_names, paths[2], keyframe_steps=sorted({k["step"] for k in result.keyframes})
+        result.trajectory, result.joint_names, paths[1], keyframe_steps=sorted({k["step"] for k in result.keyframes})
     )
     if render:
         paths += render_plan(result, scene, out, problem)
