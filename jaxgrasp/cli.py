@@ -56,7 +56,6 @@ def _plan(args) -> int:
 
     if args.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
-    _compilation_cache(jax)
     from .planner import PlanningProblem, PlanOptions
     from .scene import load_scene
 
@@ -66,6 +65,7 @@ def _plan(args) -> int:
     options = PlanOptions.from_dict(scene.solver)
     if args.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=args.max_iterations)
+    _compilation_cache(jax, options.exact_hessian)
     if options.exact_hessian:
         _warn_memory_maps(jax)
     out = Path(args.out)
@@ -147,13 +147,24 @@ def _render(args) -> int:
     return 0
 
 
-def _compilation_cache(jax) -> None:
+def _compilation_cache(jax, exact_hessian: bool = False) -> None:
     # Compiling a plan takes minutes on a small CPU; the persistent cache makes later runs of a scene with the
     # same structure start at once. JAXGRASP_CACHE_DIR="" turns it off.
     cache = os.environ.get("JAXGRASP_CACHE_DIR", str(Path.home() / ".cache" / "jaxgrasp" / "xla"))
-    if cache:
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    if not cache:
+        return
+    if exact_hessian and jax.default_backend() == "cpu":
+        # XLA:CPU links the kernels of a cached executable recursively, one stack frame chain per kernel, on one
+        # thread; the exact Hessian's program has so many that loading it back overflows that thread's stack (a
+        # segfault in LLVM's RuntimeDyld, benchmarks/RESULTS.md) while compiling it afresh works.
+        print(
+            "jaxgrasp: note: exact_hessian = true on a CPU: the persistent compilation cache is off for this run "
+            "(XLA crashes loading programs this large back from it), so it compiles in full",
+            file=sys.stderr,
+        )
+        return
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def _warn_memory_maps(jax, needed: int = 262144, setting: str = "/proc/sys/vm/max_map_count") -> None:
@@ -229,14 +240,15 @@ def _bench(args) -> int:
             '"jax[cuda12]" on a machine with an NVIDIA GPU, or use --platform cpu'
         )
     jax.config.update("jax_enable_x64", args.dtype == "float64")
-    _compilation_cache(jax)
     from .bench import BenchSettings, load_suite, run_bench
     from .bench.suite import DEFAULT_SPECS
     from .bench.summary import report
+    from .planner import PlanOptions
 
     scenes = load_suite(args.scenes or list(DEFAULT_SPECS), args.seed, args.steps)
     if args.steps is not None:
         scenes = [_with_steps(s, args.steps) for s in scenes]
+    _compilation_cache(jax, any(PlanOptions.from_dict(s.solver).exact_hessian for s in scenes))
     settings = BenchSettings(
         starts=tuple(dict.fromkeys(args.starts)),
         seed=args.seed,

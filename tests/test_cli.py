@@ -218,3 +218,15 @@ def test_render_rejects_a_plan_that_is_not_one_of_the_scene(capsys, tmp_path, pl
     assert main(["render", str(scene), str(path), "--out", str(out)]) == 2
     assert message in _error_line(capsys)
     assert not out.exists()  # nothing written half-way
+
+
+def test_exact_hessian_plans_skip_the_persistent_cache_on_a_cpu(capsys, tmp_path, monkeypatch):
+    import jax
+
+    from jaxgrasp.cli import _compilation_cache
+
+    monkeypatch.setenv("JAXGRASP_CACHE_DIR", str(tmp_path / "cache"))
+    before = jax.config.jax_compilation_cache_dir
+    _compilation_cache(jax, exact_hessian=True)  # XLA:CPU segfaults loading such a program back
+    assert jax.config.jax_compilation_cache_dir == before
+    assert "persistent compilation cache is off" in capsys.readouterr().err
