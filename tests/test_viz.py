@@ -177,7 +177,7 @@ def test_render_command_pictures_a_saved_plan(tmp_path, capsys):
     from jaxgrasp.scene import with_steps
 
     scene_file = Path(__file__).resolve().parent.parent / "assets" / "scenes" / "ur5_blocked_center.toml"
-    # n = 12 with one block and one obstacle: the layout test_planner compiles, so a full run reuses its solve.
+    # A real plan (n = 12): compiling its solve is most of this test's minute.
     PlanningProblem(with_steps(load_scene(scene_file), 12)).solve().save_json(tmp_path / "plan.json")
     out = tmp_path / "pictures"
     assert main(["render", str(scene_file), str(tmp_path / "plan.json"), "--out", str(out)]) == 0
