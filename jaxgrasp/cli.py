@@ -111,7 +111,7 @@ def _render(args) -> int:
 
     jax.config.update("jax_enable_x64", True)  # plan.json holds float64 numbers
     from .errors import PlanFileError
-    from .planner import PlanningProblem, PlanOptions, PlanResult
+    from .planner import PlanningProblem, PlanResult
     from .scene import load_scene
 
     scene = load_scene(args.scene)
@@ -124,7 +124,7 @@ def _render(args) -> int:
     steps = len(plan.trajectory) - 1
     if steps != scene.steps:  # planned with --steps: the same rescaled timeline
         scene = _with_steps(scene, steps)
-    problem = PlanningProblem(scene, PlanOptions.from_dict(scene.solver))
+    problem = PlanningProblem(scene)
     expected = dict(
         trajectory=(steps + 1, problem.robot.dof), x_top=(problem.layout.num_top,), x_pose=(problem.layout.pose_size,)
     )

@@ -198,6 +198,7 @@ def _saved_plan(tmp_path, **fields) -> Path:
         ("not json", "not JSON"),
         (dict(scene="tiny"), "no field 'robot'"),
         (dict(trajectory=[[0.0, "a"]]), "field 'trajectory' is not a numeric array"),
+        (dict(keyframes=[dict(arm="arm")]), "malformed history, keyframes, handovers or starts (KeyError: 'q')"),
         (dict(scene="other"), "is a plan of scene 'other' (ur5), but"),
         (dict(trajectory=[[0.0] * 5] * 9), "trajectory has shape (9, 5), the scene needs (9, 6)"),
         (dict(trajectory=[[None] * 6] * 9), "non-finite"),

@@ -103,13 +103,20 @@ class PlanResult:
 
         for name in ("trajectory", "ik_position_error_mm", "ik_angle_error_deg", "clearance", "x_top", "x_pose"):
             values[name] = array(values[name], name)
-        values["history"] = {key: array(v, f"history.{key}") for key, v in dict(values["history"]).items()}
-        for i, keyframe in enumerate(values["keyframes"]):
-            keyframe["q"] = array(keyframe["q"], f"keyframes[{i}].q")
-        for i, handover in enumerate(values["handovers"]):
-            for key in ("position", "quat"):
-                handover[key] = array(handover[key], f"handovers[{i}].{key}")
-        values["starts"] = dict(values["starts"], objectives=array(values["starts"]["objectives"], "starts.objectives"))
+        try:  # the nested records: a missing key or a wrong type is a malformed file, not a crash
+            values["history"] = {key: array(v, f"history.{key}") for key, v in dict(values["history"]).items()}
+            for i, keyframe in enumerate(values["keyframes"]):
+                keyframe["q"] = array(keyframe["q"], f"keyframes[{i}].q")
+            for i, handover in enumerate(values["handovers"]):
+                for key in ("position", "quat"):
+                    handover[key] = array(handover[key], f"handovers[{i}].{key}")
+            starts = values["starts"]
+            values["starts"] = dict(starts, objectives=array(starts["objectives"], "starts.objectives"))
+        except (KeyError, TypeError, ValueError) as err:
+            raise PlanFileError(
+                f"{path}: malformed history, keyframes, handovers or starts ({type(err).__name__}: {err}); "
+                "expected a plan.json written by `jaxgrasp plan`"
+            ) from None
         return cls(**values)
 
 
