@@ -121,13 +121,13 @@ def main() -> None:
             f"max {row['iterations_max']}, best objective {row['best_objective']:.7g}",
             flush=True,
         )
+        if args.out:  # after every batch, so that a run cut short keeps its finished rows
+            Path(args.out).write_text(json.dumps(rows, indent=1))
     for loop in args.loops:
         base = next((r["wall_s"] for r in rows if r["loop"] == loop and r["K"] == 1), None)
         for r in rows:
             if r["loop"] == loop and base:
                 print(f"{loop} K={r['K']}: {r['wall_s'] / base:.2f} x its K = 1")
-    if args.out:
-        Path(args.out).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":
