@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from jaxgrasp.bench import load_suite, random_task, runner
-from jaxgrasp.bench.suite import MAX_OBSTACLES, REACH, SCENES, pad_obstacles
+from jaxgrasp.bench.suite import MAX_ITERATIONS, MAX_OBSTACLES, REACH, SCENES, pad_obstacles
 from jaxgrasp.cli import main
 from jaxgrasp.planner import PlanningProblem, Weights
 from jaxgrasp.planner.precision import reachable_tolerances
@@ -222,6 +222,8 @@ def test_random_tasks_share_one_layout_and_are_reproducible():
     assert {len(s.obstacle_spheres()) for s in padded} == {MAX_OBSTACLES}
     problems = [PlanningProblem(s) for s in padded]
     assert len({p.layout for p in problems}) == 1
+    assert {p.options for p in problems} == {problems[0].options}  # one compiled solve needs equal options too
+    assert problems[1].options.max_iterations == MAX_ITERATIONS  # the random tasks' own [solver] table
     assert len({tuple(a.shape for a in jax.tree.leaves(p.arrays)) for p in problems}) == 1
     for scene in scenes[1:]:
         for xy in (scene.blocks[0].position[:2], scene.tasks[0].place_position[:2]):

@@ -30,6 +30,9 @@ BLOCKER_HEIGHT, BLOCKER_RADIUS = 0.0635, 0.035
 # Padding spheres sit 10 m under the table: no robot or block sphere gets within the collision margin,
 # so they add no cost and never set the minimum clearance.
 PAD_CENTER, PAD_RADIUS = (0.0, 0.0, -10.0), 1e-3
+# The top-level cap of the bundled ur5_pick_place.toml: on 20 random tasks (seed 0, n = 32) the
+# default cap of 30 stopped two feasible plans in their linear tail, one of which converges by 50.
+MAX_ITERATIONS = 50
 
 
 def bundled_names() -> list[str]:
@@ -69,7 +72,8 @@ def random_task(seed: int, index: int, steps: int) -> Scene:
     Pick and place lie in front of the base at 0.35-0.65 m, block +y up (top-down graspable) with a random
     yaw, at least 0.15 m apart; 0-12 obstacle spheres (r 3-7 cm) keep clear of the block poses and of the
     base column; a third of the tasks get a sphere over the block centre at pick or place instead of one
-    random sphere, so that the centre grasp collides and the grasp must move along the block.
+    random sphere, so that the centre grasp collides and the grasp must move along the block. The task's
+    [solver] table caps the top level at `MAX_ITERATIONS`, as ur5_pick_place.toml does.
     """
     rng = np.random.default_rng([seed, index])
     pick, place = _pose_on_table(rng), _pose_on_table(rng)
@@ -88,6 +92,7 @@ def random_task(seed: int, index: int, steps: int) -> Scene:
             robot="ur5",
             steps=steps,
             table=dict(height=0.0),
+            solver=dict(max_iterations=MAX_ITERATIONS),
             blocks=[dict(name="b", size=list(BLOCK_SIZE), position=[*pick[:2], BLOCK_Z], rpy=up(pick[2]))],
             obstacles=[dict(type="sphere", name=f"s{i}", **o) for i, o in enumerate(obstacles)],
             tasks=[
