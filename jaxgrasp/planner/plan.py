@@ -22,6 +22,11 @@ from .result import STATUS_NAMES, PlanResult, feasible
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
 from .starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
 
+# rad: standard deviation of a start's mid-trajectory joint offset. With 8 starts on the 20 random UR5 tasks
+# (seed 0) 0.4 solved one task more than 0.1 (17 against 16) and lost none: a larger bump can put the first
+# trajectory guess on the other side of an obstacle. Smoothness pulls any bump back, so most starts end alike.
+TRAJECTORY_BUMP = 0.4
+
 _LEVELS: dict[tuple[int, Layout], PlannerLevels] = {}
 
 
@@ -122,7 +127,7 @@ class PlanningProblem:
             h[:, :3] += rng.normal(0, 0.03, size=h[:, :3].shape)
             h[:, 3:] += rng.normal(0, 0.2, size=h[:, 3:].shape)
             guesses.append(x)
-            offsets.append(bump * rng.normal(0, 0.1, size=(1, dof)))
+            offsets.append(bump * rng.normal(0, TRAJECTORY_BUMP, size=(1, dof)))
         return jnp.asarray(np.stack(guesses)), jnp.asarray(np.stack(offsets))
 
     def solve(self, starts: int = 1, x_top0: jax.Array | None = None, warm: PlanResult | None = None) -> PlanResult:
