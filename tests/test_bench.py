@@ -222,7 +222,7 @@ def test_random_tasks_share_one_layout_and_are_reproducible():
     assert {len(s.obstacle_spheres()) for s in padded} == {MAX_OBSTACLES}
     problems = [PlanningProblem(s) for s in padded]
     assert len({p.layout for p in problems}) == 1
-    assert {p.options for p in problems} == {problems[0].options}  # one compiled solve needs equal options too
+    assert len({p.options for p in problems}) == 1  # one compiled solve needs equal options too
     assert problems[1].options.max_iterations == MAX_ITERATIONS  # the random tasks' own [solver] table
     assert len({tuple(a.shape for a in jax.tree.leaves(p.arrays)) for p in problems}) == 1
     for scene in scenes[1:]:
