@@ -16,3 +16,11 @@ os.environ.setdefault("JAXGRASP_CACHE_DIR", "")
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+
+# scripts/run_tests.py gives its test processes one compilation cache, so that a solve compiled by one file (e.g.
+# the planner tests' UR5 layout) is loaded by the next. A size limit makes JAX lock the cache (with `filelock`)
+# while it reads or writes an entry: two processes run at once and may compile the same program.
+if os.environ.get("JAXGRASP_TEST_XLA_CACHE"):
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAXGRASP_TEST_XLA_CACHE"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_compilation_cache_max_size", 16 * 2**30)
