@@ -14,6 +14,7 @@ Writes benchmarks/results/compare_peers.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -153,15 +154,20 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=32)
     parser.add_argument("--peer-iterations", type=int, default=100, help="LM steps of the PyRoki trajectory solve")
+    parser.add_argument(
+        "--max-iterations", type=int, default=None, help="jaxgrasp's top-level cap (default: the tasks' own, 50)"
+    )
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args()
-    if args.tasks < 1 or args.steps < 4 or args.peer_iterations < 1:
-        parser.error("--tasks and --peer-iterations must be at least 1, --steps at least 4")
+    if args.tasks < 1 or args.steps < 4 or args.peer_iterations < 1 or (args.max_iterations or 1) < 1:
+        parser.error("--tasks, --peer-iterations and --max-iterations must be at least 1, --steps at least 4")
 
     source = _source()  # at start-up, the state of the checkout the modules were just imported from
     robot, _ = load_peer_robot()
     print(f"PyRoki TCP = jaxgrasp TCP at 8 random configurations (max difference {check_tcp_fk(robot):.1e})")
     scenes = random_tasks(args.tasks, args.seed, args.steps)
+    if args.max_iterations is not None:
+        scenes = [dataclasses.replace(s, solver={**s.solver, "max_iterations": args.max_iterations}) for s in scenes]
     # First calls compile; compile time = first call minus the same task's timed call below.
     problem0, _, first_jaxgrasp = run_jaxgrasp(scenes[0])
     model = pyroki_peer.peer_model(problem0)
@@ -211,7 +217,13 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     report = dict(
         command=" ".join(sys.argv),
-        args=dict(tasks=args.tasks, seed=args.seed, steps=args.steps, peer_iterations=args.peer_iterations),
+        args=dict(
+            tasks=args.tasks,
+            seed=args.seed,
+            steps=args.steps,
+            peer_iterations=args.peer_iterations,
+            max_iterations=args.max_iterations,
+        ),
         machine=dict(platform=platform.platform(), cpus=os.cpu_count(), load_average=os.getloadavg()),
         versions={p: metadata.version(p) for p in ("jax", "jaxlib", "almond-pyroki", "almond-jaxls")},
         source=source,
