@@ -108,6 +108,9 @@ def test_results_lines_and_summaries_parse(unsharded):
     summary = json.loads((unsharded / "summary.json").read_text())
     assert summary["settings"]["dtype"] == "float64"
     assert set(summary["totals"]["by_K"]) == {str(K)} and set(summary["totals"]["best_of_k"]) == {"1", "4"}
+    slowest = max(rows, key=lambda r: float(r["wall_s"]))
+    by_k = summary["totals"]["by_K"][str(K)]
+    assert (by_k["slowest_scene"], by_k["max_wall_s"]) == (slowest["scene"], pytest.approx(float(slowest["wall_s"])))
 
 
 def test_resume_skips_complete_batches(args, unsharded, monkeypatch):

@@ -67,6 +67,10 @@ def totals(rows: list[dict]) -> dict:
             success_rate=statistics.mean(r["success_rate"] for r in group),
             scenes_solved=statistics.mean(r["best_objective"] is not None for r in group),
             median_wall_s=statistics.median(r["wall_s"] for r in group),
+            # The median hides the few scenes (often failing ones, backtracking with costly re-solves) that
+            # take most of a suite's time.
+            max_wall_s=max(r["wall_s"] for r in group),
+            slowest_scene=max(group, key=lambda r: r["wall_s"])["scene"],
             median_time_per_start_s=statistics.median(r["time_per_start_s"] for r in group),
             compile_s=sum(r["compile_s"] for r in group),  # scenes of one layout share one compilation
         )
@@ -105,13 +109,14 @@ def report(summary: dict) -> str:
     s = summary["settings"]
     out = [
         f"{s['dtype']} on {s['device_count']} x {s['device_kind']} ({s['platform']}); wall times after compilation",
-        f"{'K':>6} {'scenes':>6} {'success':>8} {'solved':>7} {'wall s':>9} {'s/start':>9} {'compile s':>9}",
+        f"{'K':>6} {'scenes':>6} {'success':>8} {'solved':>7} {'wall s':>9} {'s/start':>9} {'compile s':>9}  slowest",
         "(success: of all starts; solved: scenes with a successful start; medians over scenes; compile: total)",
     ]
     for k, t in by_k.items():
         out.append(
             f"{k:>6} {t['scenes']:>6} {t['success_rate']:>8.1%} {t['scenes_solved']:>7.1%} "
-            f"{t['median_wall_s']:>9.3f} {t['median_time_per_start_s']:>9.4f} {t['compile_s']:>9.1f}"
+            f"{t['median_wall_s']:>9.3f} {t['median_time_per_start_s']:>9.4f} {t['compile_s']:>9.1f}  "
+            f"{t['slowest_scene']} {t['max_wall_s']:.3f} s"
         )
     out.append("best of the first k starts (each scene's largest K):")
     out.append(f"{'k':>6} {'scenes':>6} {'solved':>7} {'median best objective':>22}")
