@@ -62,15 +62,16 @@ def totals(rows: list[dict]) -> dict:
     by_k = {}
     for k in sorted({r["K"] for r in rows}):
         group = [r for r in rows if r["K"] == k]
+        # The median hides the few scenes (often failing ones, backtracking with costly re-solves) that take
+        # most of a suite's time.
+        slowest = max(group, key=lambda r: r["wall_s"])
         by_k[k] = dict(
             scenes=len(group),
             success_rate=statistics.mean(r["success_rate"] for r in group),
             scenes_solved=statistics.mean(r["best_objective"] is not None for r in group),
             median_wall_s=statistics.median(r["wall_s"] for r in group),
-            # The median hides the few scenes (often failing ones, backtracking with costly re-solves) that
-            # take most of a suite's time.
-            max_wall_s=max(r["wall_s"] for r in group),
-            slowest_scene=max(group, key=lambda r: r["wall_s"])["scene"],
+            max_wall_s=slowest["wall_s"],
+            slowest_scene=slowest["scene"],
             median_time_per_start_s=statistics.median(r["time_per_start_s"] for r in group),
             compile_s=sum(r["compile_s"] for r in group),  # scenes of one layout share one compilation
         )
