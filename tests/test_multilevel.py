@@ -343,6 +343,28 @@ def test_block_diagonal_hessian_matches_dense():
     np.testing.assert_allclose(t_b, t_d, rtol=1e-10)
 
 
+def test_bounded_steps_shrink_only_long_blocks_and_leave_sensitivities_alone():
+    x = jnp.asarray(np.random.default_rng(7).normal(size=6))
+    uppers, du = (jnp.asarray([0.3, -0.2]),), (jnp.asarray([1.0, 0.5]),)
+    free = BlockDiagonalHessian(2).newton_system(separable_objective, None, x, (), uppers, None)[1].reshape(3, 2)
+    bound = 0.5 * float(np.median(np.max(np.abs(free), axis=1)))
+    g, d = BlockDiagonalHessian(2, max_step=bound).newton_system(separable_objective, None, x, (), uppers, None)
+    d = np.asarray(d).reshape(3, 2)
+    for free_k, d_k in zip(np.asarray(free), d, strict=True):
+        scale = min(1.0, bound / np.max(np.abs(free_k)))  # each block on its own, its direction kept
+        np.testing.assert_allclose(d_k, scale * free_k, rtol=1e-12)
+    assert np.max(np.abs(d)) <= bound * (1 + 1e-12) and float(np.asarray(g) @ d.ravel()) < 0
+    dense = DenseHessian(max_step=bound).newton_system(separable_objective, None, x, (), uppers, None)[1]
+    dense_free = DenseHessian().newton_system(separable_objective, None, x, (), uppers, None)[1]
+    np.testing.assert_allclose(dense, dense_free * bound / np.max(np.abs(dense_free)), rtol=1e-12)
+    # The implicit tangent is the optimum's, whatever the steps that reached it.
+    tangents = [
+        h.implicit_tangent(separable_objective, None, x, (), uppers, None, du, None)
+        for h in (BlockDiagonalHessian(2, max_step=bound), BlockDiagonalHessian(2))
+    ]
+    np.testing.assert_allclose(*tangents, rtol=1e-12)
+
+
 @pytest.mark.parametrize("hessian", [DenseHessian(secant=True), DenseHessian(exact=True)], ids=["secant", "exact"])
 def test_better_top_hessians_reach_the_same_solution_in_fewer_iterations(hessian):
     # The paper's approximation leaves out the lower maps' curvature, so its top level converges linearly; the

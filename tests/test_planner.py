@@ -191,6 +191,17 @@ def test_batched_starts_equal_single_solves():
     assert batched.objective == pytest.approx(min(batched.starts["objectives"]))
 
 
+def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():
+    # Grasps frozen (the same executable as the blocked scene's frozen plan). With unbounded keyframe Newton
+    # steps (max_pose_step = inf) the place keyframe's wrist ran from home into its joint limit for each of
+    # these grasps, 25-29 mm off its target.
+    frozen = PlanningProblem(ur5_scene(), PlanOptions().replace(tol_grasp=float("inf")))
+    for grasp in ((0.047, 0.0095, -0.0247), (0.01, 0.004, 0.035), (-0.035, 0.003, 0.118)):
+        result = frozen.solve(x_top0=jnp.asarray(grasp))
+        assert result.ik_position_error_mm.max() < 1.0, (grasp, result.ik_position_error_mm)
+        assert result.ik_angle_error_deg.max() < 1.0, (grasp, result.ik_angle_error_deg)
+
+
 def test_out_of_reach_target_is_infeasible_not_an_exception():
     result = PlanningProblem(ur5_scene(place=(1.6, 0.3))).solve()
     assert result.status == "infeasible"

@@ -57,12 +57,25 @@ def clip_eigenvalues(h: jax.Array, rel: float, abs_: float) -> tuple[jax.Array, 
     return jnp.maximum(jnp.abs(lam), floor), vec
 
 
+def bounded_step(d: jax.Array, max_step: float) -> jax.Array:
+    """d scaled down (never up) so that its largest entry is at most `max_step` in magnitude.
+
+    A positive scaling of a descent direction is still one, and near a minimum, where Newton steps are
+    short, it changes nothing. Far from one it keeps a step inside the region where the local model holds:
+    with eigenvalue magnitudes taken on negative curvature, a small |lambda| makes a long step that can jump
+    to another basin (in inverse kinematics, a joint driven into its limit).
+    """
+    largest = jnp.max(jnp.abs(d), axis=-1, keepdims=True)
+    return d * jnp.minimum(1.0, max_step / jnp.maximum(largest, jnp.finfo(d.dtype).tiny))
+
+
 @dataclasses.dataclass(frozen=True)
 class DenseHessian:
     """Dense Newton system for a flat variable vector `(d,)`.
 
     - `eig_rel`, `eig_abs`: eigenvalue floor of the approximate Hessian (regularisation where it is not
       positive definite).
+    - `max_step`: the largest entry a step may have (`bounded_step`; inf: Newton's own step).
     - `exact`: use the exact total Hessian instead (second derivatives through the re-solved lower levels,
       tensor terms included; `exact_system`), floored the same way: quadratic convergence near a minimum, at
       the price of second-order sensitivities of the levels below.
@@ -75,6 +88,7 @@ class DenseHessian:
 
     eig_rel: float = 1e-8
     eig_abs: float = 1e-9
+    max_step: float = float("inf")
     secant: bool = False
     exact: bool = False
 
@@ -126,7 +140,7 @@ class DenseHessian:
     def direction(self, hessian: jax.Array, g: jax.Array) -> jax.Array:
         """-H^-1 g with H's eigenvalues replaced by their floored magnitudes (a descent direction)."""
         lam, vec = clip_eigenvalues(hessian, self.eig_rel, self.eig_abs)
-        return -(vec @ ((vec.T @ g) / lam))
+        return bounded_step(-(vec @ ((vec.T @ g) / lam)), self.max_step)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""
@@ -143,12 +157,15 @@ class BlockDiagonalHessian:
     Probing with the d vectors that hold a unit entry at position j of every block gives all K blocks at once
     (the blocks do not interact), so a Newton system costs d Hessian-vector products instead of K * d. The
     objective must really separate (no term coupling two blocks); the eigenvalue floor is as in DenseHessian,
-    relative to the largest eigenvalue over all blocks. For levels with no levels below them.
+    relative to the largest eigenvalue over all blocks. `max_step` bounds each block's step on its own
+    (`bounded_step`), so a block far from its minimum does not slow the others. For levels with no levels below
+    them.
     """
 
     block_size: int
     eig_rel: float = 1e-8
     eig_abs: float = 1e-9
+    max_step: float = float("inf")
 
     def _blocks(self, gradient, x) -> jax.Array:
         d = self.block_size
@@ -167,7 +184,7 @@ class BlockDiagonalHessian:
         lam = jnp.maximum(jnp.abs(lam), self.eig_rel * jnp.max(jnp.abs(lam)) + self.eig_abs)
         gb = g.reshape(h.shape[0], self.block_size)
         direction = -jnp.einsum("kij,kj->ki", vec, jnp.einsum("kji,kj->ki", vec, gb) / lam)
-        return g, direction.reshape(-1)
+        return g, bounded_step(direction, self.max_step).reshape(-1)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         assert solve_below is None, "BlockDiagonalHessian is for a level with no levels below it"

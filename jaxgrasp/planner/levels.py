@@ -130,11 +130,12 @@ class PlannerLevels:
             + rest
         )
 
-    @property
-    def pose_hessian(self) -> BlockDiagonalHessian | DenseHessian:
+    def pose_hessian(self, max_step: float) -> BlockDiagonalHessian | DenseHessian:
         # Keyframes are independent given the grasps: one block per keyframe when the arms are alike.
         sizes = {len(self.layout.arm_joints[k.arm]) for k in self.layout.keyframes}
-        return BlockDiagonalHessian(sizes.pop()) if len(sizes) == 1 else DenseHessian()
+        if len(sizes) == 1:
+            return BlockDiagonalHessian(sizes.pop(), max_step=max_step)
+        return DenseHessian(max_step=max_step)
 
     # ---- top: grasps -----------------------------------------------------------------------------------
     def grasp_terms(self, x_top, x_motion, x_pose, params) -> dict[str, jax.Array]:
@@ -167,7 +168,7 @@ class PlannerLevels:
                 ),
                 Level(
                     self.pose_objective,
-                    self.pose_hessian,
+                    self.pose_hessian(options.max_pose_step),
                     NewtonOptions(max_steps=options.max_pose_iterations),
                     uses_lower=False,
                     name="pose",

@@ -55,6 +55,9 @@ class PlanOptions:
     max_iterations: int = 30  # top level (grasp) Newton iterations
     objective_rtol: float = 1e-6  # the top level also stops when a full step gains less than this (relative)
     max_pose_iterations: int = 40
+    # rad: the largest joint change of one keyframe's Newton step. From the home pose an unbounded step can
+    # jump a wrist joint into its limit (docs/method.md, "Bounded keyframe steps").
+    max_pose_step: float = 0.5
     max_motion_iterations: int = 40
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
@@ -81,6 +84,10 @@ class PlanOptions:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= top:
                     expected = "a number from 0 to 1" if key == "system_quorum" else "a non-negative number"
                     raise SceneError(f"{where}.{key} = {value!r}: expected {expected}")
+                static[key] = float(value)
+            elif key == "max_pose_step":
+                if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                    raise SceneError(f"{where}.{key} = {value!r}: expected a positive number (rad)")
                 static[key] = float(value)
             elif key in ("motion_solver", "batch_loop"):
                 allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
