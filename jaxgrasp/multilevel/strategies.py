@@ -65,6 +65,8 @@ def bounded_step(d: jax.Array, max_step: float) -> jax.Array:
     with eigenvalue magnitudes taken on negative curvature, a small |lambda| makes a long step that can jump
     to another basin (in inverse kinematics, a joint driven into its limit).
     """
+    if max_step == float("inf"):  # static: unbounded levels (the top one) trace no extra work
+        return d
     largest = jnp.max(jnp.abs(d), axis=-1, keepdims=True)
     return d * jnp.minimum(1.0, max_step / jnp.maximum(largest, jnp.finfo(d.dtype).tiny))
 
