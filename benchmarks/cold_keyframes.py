@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 from jaxgrasp import PlanOptions  # noqa: E402
 from jaxgrasp.bench import load_suite  # noqa: E402
 from jaxgrasp.bench.suite import MAX_OBSTACLES, pad_obstacles  # noqa: E402
-from jaxgrasp.planner import PlanningProblem, terms  # noqa: E402
+from jaxgrasp.planner import PlanningProblem  # noqa: E402
 from jaxgrasp.planner.solve import diagnostics, home_pose, lower_warm_start  # noqa: E402
 
 
@@ -44,22 +44,8 @@ def keyframe_errors(levels, options, arrays, weights, x_top):
     pose_level = levels.problem(options).levels[1]
     gradient = jax.grad(pose_level.objective)(x_pose, (), (x_top,), (arrays, weights))
     converged = jnp.linalg.norm(gradient) <= weights.tol_pose
-    contact = keyframes_in_contact(levels, arrays, weights, x_top, x_pose)
+    contact = levels.keyframe_collisions(x_pose, x_top, (arrays, weights)) > 0
     return d.ik_position_error, d.ik_angle_error, past_limit, contact, converged
-
-
-def keyframes_in_contact(levels, arrays, weights, x_top, x_pose):
-    """Per keyframe: is its collision term (the mid level's, one arm and the scene) positive?"""
-    layout = levels.layout
-    q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
-    grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
-    arms = jnp.asarray([k.arm for k in layout.keyframes])
-    steps = jnp.asarray([k.step for k in layout.keyframes])
-    masks = arrays.sphere_arm[None, :] == arms[:, None]
-    collision = jax.vmap(
-        lambda q, s, m: terms.step_collision(levels.robot, arrays, q, s, grasps, h_rot, h_pos, weights, sphere_mask=m)
-    )(q_kf, steps, masks)
-    return collision > 0
 
 
 def main() -> None:

@@ -110,8 +110,8 @@ class PlannerLevels:
         return BandedBlocks(diag, sub1, sub2)
 
     # ---- mid: poses ------------------------------------------------------------------------------------
-    def pose_objective(self, x_pose, lowers, uppers, params):
-        (x_top,) = uppers
+    def keyframe_collisions(self, x_pose, x_top, params) -> jax.Array:
+        """Collision term of each keyframe: its arm's spheres against the scene, shape (keyframes,)."""
         arrays, w = params
         layout = self.layout
         q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
@@ -119,14 +119,19 @@ class PlannerLevels:
         arms = jnp.asarray([k.arm for k in layout.keyframes])
         steps = jnp.asarray([k.step for k in layout.keyframes])
         sphere_masks = arrays.sphere_arm[None, :] == arms[:, None]
-        collision = jax.vmap(
+        return jax.vmap(
             lambda q, s, m: terms.step_collision(self.robot, arrays, q, s, grasps, h_rot, h_pos, w, sphere_mask=m)
         )(q_kf, steps, sphere_masks)
+
+    def pose_objective(self, x_pose, lowers, uppers, params):
+        (x_top,) = uppers
+        arrays, w = params
+        q_kf = terms.keyframe_configurations(self.layout, arrays, x_pose)
         rest = w.rest * jnp.sum((q_kf - arrays.q_home.astype(q_kf.dtype)) ** 2)
         return (
-            w.ik * terms.keyframe_ik(self.robot, layout, arrays, x_pose, x_top, w)
+            w.ik * terms.keyframe_ik(self.robot, self.layout, arrays, x_pose, x_top, w)
             + w.limits * terms.limits(arrays, q_kf, w)
-            + w.keyframe_collision * jnp.sum(collision)
+            + w.keyframe_collision * jnp.sum(self.keyframe_collisions(x_pose, x_top, params))
             + rest
         )
 
