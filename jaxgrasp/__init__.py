@@ -15,6 +15,7 @@ from .errors import SceneError as SceneError
 from .planner import PlanningProblem as PlanningProblem
 from .planner import PlanOptions as PlanOptions
 from .planner import PlanResult as PlanResult
+from .planner import Screening as Screening
 from .planner import Weights as Weights
 from .planner import plan as plan
 from .planner import replan as replan

@@ -49,9 +49,20 @@ def _check(args) -> int:
     return 0
 
 
+def _screening(text: str | None):
+    """`--screen ITERATIONS:KEEP` as a `Screening` (None: every start solved in full)."""
+    from .planner.screening import Screening
+
+    try:
+        return None if text is None else Screening.parse(text)
+    except ValueError as err:
+        raise JaxgraspError(str(err)) from None
+
+
 def _plan(args) -> int:
     import dataclasses
 
+    screen = _screening(args.screen)
     import jax
 
     if args.dtype == "float64":
@@ -74,7 +85,7 @@ def _plan(args) -> int:
         f"planning {scene.name}: {problem.layout.num_top} grasp variables, {problem.layout.pose_size} keyframe "
         f"variables, {(scene.steps + 1) * problem.robot.dof} motion variables, {args.starts} start(s)"
     )
-    result = problem.solve(starts=args.starts)
+    result = problem.solve(starts=args.starts, screen=screen)
     h = result.history
     for i in range(len(h["objective"])):
         print(
@@ -224,6 +235,7 @@ def _bench(args) -> int:
     ):
         if value is not None and value < least:
             raise JaxgraspError(f"{name} {value}: expected integers >= {least}")
+    screen = _screening(args.screen)
     import jax
 
     # Before anything touches a JAX backend (loading a robot does): the CPU devices, the platform, the precision.
@@ -260,12 +272,19 @@ def _bench(args) -> int:
         line_search_trials=args.line_search_trials,
         motion_solver=args.motion_solver,
         batch_loop=args.batch_loop,
+        screen=screen,
     )
     out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)
     print(report(summary))
     print(f"wrote {out / 'results.jsonl'}, {out / 'summary.csv'}, {out / 'summary.json'}")
     return 0
+
+
+SCREEN_HELP = (
+    "screened multi-start: every start runs ITERATIONS top-level iterations, then only the KEEP best go on to the "
+    "full cap (e.g. 3:2; default: every start solved in full)"
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -292,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-iterations", type=int, default=None, help="top-level Newton iterations at most")
     p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
     p.add_argument("--no-render", action="store_true", help="skip the MuJoCo pictures")
+    p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_plan)
     p = sub.add_parser("render", help="pictures of a saved plan.json, without planning again")
     p.add_argument("scene", help="the scene file the plan was made from")
@@ -343,6 +363,7 @@ def main(argv: list[str] | None = None) -> int:
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
         "(default: the scene's, else nested)",
     )
+    p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)
     args = parser.parse_args(argv)
     try:

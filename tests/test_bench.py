@@ -164,6 +164,8 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
         (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
         (["--host-devices", "0"], "--host-devices 0: expected integers >= 1"),
+        (["--screen", "3"], "--screen '3': expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)"),
+        (["--screen", "3:0"], "screening keep = 0: expected an integer >= 1"),
         (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
         (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),
         (["--scenes", "nosuch"], "--scenes 'nosuch': expected a bundled scene (ur5_blocked_center, ur5_pick_place"),

@@ -232,3 +232,12 @@ def test_exact_hessian_plans_skip_the_persistent_cache_on_a_cpu(capsys, tmp_path
     _compilation_cache(jax, exact_hessian=True)  # XLA:CPU segfaults loading such a program back
     assert jax.config.jax_compilation_cache_dir == before
     assert "persistent compilation cache is off" in capsys.readouterr().err
+
+
+def test_plan_rejects_a_bad_screening_before_planning(capsys, tmp_path):
+    scene = str(SCENES[0])
+    assert main(["plan", scene, "--starts", "8", "--screen", "2-1", "--out", str(tmp_path / "out")]) == 2
+    assert _error_line(capsys) == (
+        "jaxgrasp: error: --screen '2-1': expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)"
+    )
+    assert not (tmp_path / "out").exists()

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, replan
+from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, replan
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.starts import (
     default_chunk,
@@ -182,15 +182,32 @@ def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_d
     assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "nested")
 
 
-def test_batched_starts_equal_single_solves():
+def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_own_solve():
     problem = PlanningProblem(ur5_scene())
     guesses, _ = problem.start_guesses(4)
     batched = problem.solve(x_top0=guesses)
+    singles = []
     for i in range(4):
-        single = problem.solve(x_top0=guesses[i : i + 1])
-        np.testing.assert_allclose(batched.starts["objectives"][i], single.objective, rtol=1e-9)
-        assert i == 0 or single.compile_time_s == 0  # the batch of one is compiled once, then reused
+        singles.append(problem.solve(x_top0=guesses[i : i + 1]))
+        np.testing.assert_allclose(batched.starts["objectives"][i], singles[i].objective, rtol=1e-9)
+        assert i == 0 or singles[i].compile_time_s == 0  # the batch of one is compiled once, then reused
     assert batched.objective == pytest.approx(min(batched.starts["objectives"]))
+
+    # Every start two top-level iterations, then the best one on to the cap (the batch of one's program, warm).
+    screened = problem.solve(x_top0=guesses, screen=Screening(iterations=2, keep=1))
+    statuses = screened.starts["statuses"]
+    (kept,) = [i for i, s in enumerate(statuses) if s != "screened_out"]
+    assert screened.starts["best"] == kept and sum(s == "screened_out" for s in statuses) == 3
+    # Continued from its grasp, keyframes and trajectory, it takes the steps its uninterrupted solve took.
+    alone = singles[kept]
+    assert (screened.iterations, screened.status) == (alone.iterations, alone.status)
+    np.testing.assert_allclose(screened.objective, alone.objective, rtol=1e-9)
+    np.testing.assert_allclose(screened.history["objective"], alone.history["objective"], rtol=1e-9)
+    np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
+    # It was the best after the screening iterations: the others stopped there, no lower.
+    after_screening = alone.history["objective"][min(2, alone.iterations)]
+    dropped = np.delete(screened.starts["objectives"], kept)
+    assert np.all(dropped >= after_screening), (dropped, after_screening)
 
 
 def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():

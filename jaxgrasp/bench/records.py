@@ -1,6 +1,7 @@
 """The results file: JSON Lines, one line per (scene, start), appended and synced batch by batch.
 
-A batch is one scene solved with K starts under one setting (steps, dtype, seed, iteration cap, platform).
+A batch is one scene solved with K starts under one setting (steps, dtype, seed, iteration cap, platform,
+solver settings, screening).
 It is complete when the file holds its K lines, starts 0..K-1; a run killed while writing leaves at most one
 incomplete batch (or a cut last line), which `complete_lines` drops so that a resumed run solves it again.
 """
@@ -12,7 +13,7 @@ import math
 import os
 from pathlib import Path
 
-SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform", "line_search_trials", "motion_solver")
+SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform", "line_search_trials", "motion_solver", "screen")
 
 
 def batch_key(line: dict) -> tuple:

@@ -15,6 +15,7 @@ from ..errors import JaxgraspError
 from ..planner import PlanningProblem, PlanOptions, scene_options
 from ..planner.batch import solve_starts
 from ..planner.precision import reachable_tolerances
+from ..planner.screening import Screening
 from ..planner.starts import default_chunk
 from ..scene import Scene
 from . import records
@@ -39,6 +40,7 @@ class BenchSettings:
     line_search_trials: int | None = None  # top level's step sizes per line-search round
     motion_solver: str | None = None  # "banded" or "dense"
     batch_loop: str | None = None  # "flat" or "nested"
+    screen: Screening | None = None  # screened multi-start (planner.screening); None: every start in full
     resume: bool = False
 
 
@@ -65,6 +67,7 @@ def run_bench(
         seed=settings.seed,
         max_iterations=settings.max_iterations,
         chunk=default_chunk(devices) if settings.chunk == "auto" else settings.chunk,
+        screen=None if settings.screen is None else str(settings.screen),
     )
     done = {records.batch_key(line) for line in kept}
     pad_to = max(len(s.obstacle_spheres()) for s in scenes)
@@ -121,10 +124,12 @@ def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
 def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: BenchSettings, context: dict):
     # No more devices than starts: a padded copy of a start would only compete with the real ones.
     devices = jax.devices()[:k]
-    out = solve_starts(problem, k, devices=devices, chunk=settings.chunk)
-    timings = [out.solve_s] + [
-        solve_starts(problem, k, devices=devices, chunk=settings.chunk).solve_s for _ in range(settings.repeats - 1)
-    ]
+
+    def solve():
+        return solve_starts(problem, k, devices=devices, chunk=settings.chunk, screen=settings.screen)
+
+    out = solve()
+    timings = [out.solve_s] + [solve().solve_s for _ in range(settings.repeats - 1)]
     wall = statistics.median(timings)
     return [
         dict(

@@ -11,3 +11,4 @@ from .plan import replan as replan
 from .plan import scene_options as scene_options
 from .precision import reachable_tolerances as reachable_tolerances
 from .result import PlanResult as PlanResult
+from .screening import Screening as Screening

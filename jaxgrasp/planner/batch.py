@@ -11,6 +11,7 @@ slowest start.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 
 import jax
@@ -20,10 +21,11 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .aot import compiled
-from .plan import PlanningProblem, _status
+from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
-from .solve import cold_lower_start, home_pose, solve_group
-from .starts import default_chunk, map_starts
+from .screening import Screening, capped, solve_screened
+from .solve import home_pose
+from .starts import default_chunk
 
 AXIS = "starts"
 
@@ -52,20 +54,34 @@ class StartsOutput:
 
 
 def solve_starts(
-    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None | str = "auto"
+    problem: PlanningProblem,
+    starts: int,
+    devices: list | None = None,
+    chunk: int | None | str = "auto",
+    screen: Screening | None = None,
 ) -> StartsOutput:
     """Solve `starts` initial guesses of `problem` at once, sharded over `devices` (default: all local ones).
 
     K is padded up to a multiple of the device count with copies of the first guess (real solves, whose
     outputs are dropped), so every device gets the same static shard shape. Each device solves its shard
     `chunk` starts at a time (together; None: the whole shard at once; "auto": `default_chunk`).
+    With `screen` (and more starts than it keeps), every start first runs `screen.iterations` top-level
+    iterations and only the `screen.keep` best go on (`screening`); the time then covers both rounds.
     """
-    devices, static, args = _starts_args(problem, starts, devices, chunk)
-    executable, compile_s = compiled(_sharded_solve, static, args)
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(executable(*args))
-    solve_s = time.perf_counter() - t0
-    out = jax.tree.map(lambda a: np.asarray(a)[:starts], out)
+    devices, chunk = _devices_and_chunk(starts, devices, chunk)
+    guesses, offsets = problem.start_guesses(starts)
+    cold = _cold(problem, guesses, offsets)
+    if screen is None or starts <= screen.keep:
+        solve, compile_s = _prepare(problem, None, devices, chunk, cold)
+        t0 = time.perf_counter()
+        out = solve()
+        solve_s = time.perf_counter() - t0
+    else:
+        # The kept starts use no more devices than there are of them.
+        def prepare(cap, start):
+            return _prepare(problem, cap, devices[: start[0].shape[0]], chunk, start)
+
+        out, compile_s, solve_s = solve_screened(prepare, cold, screen)
     ik_mm, ik_deg = 1e3 * out.ik_position_error, np.degrees(out.ik_angle_error)
     min_clearance = out.clearance.min(axis=1)
     status = tuple(_status(int(out.status[i]), feasible(ik_mm[i], ik_deg[i], min_clearance[i])) for i in range(starts))
@@ -90,12 +106,12 @@ def compile_starts(
 ) -> float:
     """Compile `solve_starts` for these arguments ahead of time (thread-safe: compiles may overlap); the seconds
     it took, 0 when compiled before."""
-    _, static, args = _starts_args(problem, starts, devices, chunk)
-    return compiled(_sharded_solve, static, args)[1]
+    devices, chunk = _devices_and_chunk(starts, devices, chunk)
+    guesses, offsets = problem.start_guesses(starts)
+    return _prepare(problem, None, devices, chunk, _cold(problem, guesses, offsets))[1]
 
 
-def _starts_args(problem: PlanningProblem, starts: int, devices, chunk):
-    """The devices, the static arguments and the (sharded) traced arguments of a `starts`-start solve."""
+def _devices_and_chunk(starts: int, devices, chunk):
     if starts < 1:
         raise ValueError(f"starts = {starts}: expected at least 1")
     devices = list(jax.local_devices() if devices is None else devices)
@@ -103,36 +119,52 @@ def _starts_args(problem: PlanningProblem, starts: int, devices, chunk):
         chunk = default_chunk(devices)
     if chunk is not None and chunk < 1:
         raise ValueError(f"chunk = {chunk}: expected at least 1 (or None for the whole shard)")
+    return devices, chunk
+
+
+def _cold(problem: PlanningProblem, guesses, offsets):
+    """Start arrays (x_top0, x_pose0, x_motion0, offsets, warm) of cold starts from these guesses."""
+    home = home_pose(problem.layout, problem.arrays)
+    x_pose0 = jnp.broadcast_to(home, (guesses.shape[0], *home.shape))
+    return guesses, x_pose0, jnp.zeros_like(offsets), offsets, False
+
+
+def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
+    """`start` solved sharded over `devices` with the top level capped at `cap` iterations (None: the options'
+    cap): a thunk that runs the compiled program and returns the real starts' numpy outputs, and the seconds
+    compiling took (0 if cached). The starts are padded up to a multiple of the device count with copies of the
+    first."""
+    x_top0, x_pose0, x_motion0, offsets, warm = start
     mesh = Mesh(np.array(devices), (AXIS,))
-    guesses, offsets = problem.start_guesses(starts)
-    padded = -(-starts // len(devices)) * len(devices)
-    guesses = jnp.concatenate([guesses, jnp.repeat(guesses[:1], padded - starts, axis=0)])
-    offsets = jnp.concatenate([offsets, jnp.repeat(offsets[:1], padded - starts, axis=0)]).astype(guesses.dtype)
+    k = x_top0.shape[0]
+    padded = -(-k // len(devices)) * len(devices)
+    dtype = problem.arrays.q_home.dtype
     along, replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
+    per_start = [
+        jax.device_put(jnp.concatenate([a, jnp.repeat(a[:1], padded - k, axis=0)]).astype(dtype), along)
+        for a in (jnp.asarray(x_top0), jnp.asarray(x_pose0), jnp.asarray(x_motion0), jnp.asarray(offsets))
+    ]
     args = (
         jax.device_put(problem.arrays, replicated),
         jax.device_put(problem.weights, replicated),
-        jax.device_put(guesses, along),
-        jax.device_put(offsets, along),
+        *per_start,
+        jax.device_put(jnp.bool_(warm), replicated),
     )
-    return devices, (problem.levels, problem.static_options, mesh, chunk), args
+    static = (problem.levels, capped(problem.static_options, cap), mesh, chunk)
+    executable, compile_s = compiled(_sharded_solve, static, args)
+
+    def solve():
+        return jax.tree.map(lambda a: np.asarray(a)[:k], jax.block_until_ready(executable(*args)))
+
+    return solve, compile_s
 
 
-def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, x_top0, offsets):
-    def shard(arrays, weights, x_top0, offsets):  # one device's starts
-        x_pose0 = home_pose(levels.layout, arrays)
-
-        def group(starts):
-            x_top, offset = starts
-            motion, pose = jax.vmap(lambda x, o: cold_lower_start(levels, options, arrays, weights, x, x_pose0, o))(
-                x_top, offset
-            )
-            return solve_group(levels, options, arrays, weights, x_top, pose, motion)
-
-        return map_starts(group, (x_top0, offsets), chunk)
-
+def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, *starts):
+    """`plan._solve` on every device's shard of the starts (x_top0, x_pose0, x_motion0, offsets, warm)."""
+    shard = functools.partial(_solve, levels, options, chunk)
     # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
     # shard_map types as replicated while the loop bodies make them per-device; the shards never
     # communicate, so that check has nothing to protect here.
-    batched = jax.shard_map(shard, mesh=mesh, in_specs=(P(), P(), P(AXIS), P(AXIS)), out_specs=P(AXIS), check_vma=False)
-    return batched(arrays, weights, x_top0, offsets)
+    along = (P(AXIS),) * 4
+    batched = jax.shard_map(shard, mesh=mesh, in_specs=(P(), P(), *along, P()), out_specs=P(AXIS), check_vma=False)
+    return batched(arrays, weights, *starts)

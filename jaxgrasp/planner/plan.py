@@ -19,6 +19,7 @@ from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
+from .screening import SCREENED_OUT, Screening, capped, solve_screened
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
 from .starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
 
@@ -130,19 +131,41 @@ class PlanningProblem:
             offsets.append(bump * rng.normal(0, TRAJECTORY_BUMP, size=(1, dof)))
         return jnp.asarray(np.stack(guesses)), jnp.asarray(np.stack(offsets))
 
-    def solve(self, starts: int = 1, x_top0: jax.Array | None = None, warm: PlanResult | None = None) -> PlanResult:
+    def solve(
+        self,
+        starts: int = 1,
+        x_top0: jax.Array | None = None,
+        warm: PlanResult | None = None,
+        screen: Screening | None = None,
+    ) -> PlanResult:
         """Plan with `starts` initial guesses in one program (vmapped on an accelerator, in turn on a CPU);
         returns the best.
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
+        `screen`: with more starts than it keeps, every start runs `screen.iterations` top-level iterations and
+        only the `screen.keep` best go on to the full cap (`planner.screening`; two programs).
         The result's `compile_time_s` is the ahead-of-time compilation of this batch shape (0 when a problem
         of the same layout compiled it before) and `solve_time_s` the solve alone.
         """
-        fn, static, args = self._solve_args(starts, x_top0, warm)
-        executable, compile_s = compiled(fn, static, args)
+        _, static, args = self._solve_args(starts, x_top0, warm)
+        if screen is not None and warm is None and args[2].shape[0] > screen.keep:
+            out, compile_s, elapsed = solve_screened(
+                functools.partial(self._prepare, static, args), args[2:6] + (False,), screen
+            )
+            return self._result(out, elapsed, compile_s)
+        solve, compile_s = self._prepare(static, args, None, args[2:])
         t0 = time.perf_counter()
-        out = jax.tree.map(np.asarray, jax.block_until_ready(executable(*args)))
+        out = solve()
         return self._result(out, time.perf_counter() - t0, compile_s)
+
+    def _prepare(self, static, args, cap, start):
+        """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
+        (None: the options' cap): a thunk returning numpy outputs, and the seconds compiling took."""
+        levels, options, chunk = static
+        dtype = self.arrays.q_home.dtype
+        args = (*args[:2], *(jnp.asarray(a).astype(dtype) for a in start[:4]), jnp.bool_(start[4]))
+        executable, compile_s = compiled(_solve, (levels, capped(options, cap), chunk), args)
+        return lambda: jax.tree.map(np.asarray, jax.block_until_ready(executable(*args))), compile_s
 
     def compile(self, starts: int = 1, warm: PlanResult | None = None) -> float:
         """Compile the solve of `starts` starts (or a warm start) ahead of time; returns the seconds it took."""
@@ -180,6 +203,7 @@ class PlanningProblem:
             ]
         )
         score = np.where(np.isfinite(out.objective), out.objective, np.inf) + np.where(feas, 0.0, 1e12)
+        score = np.where(out.status == SCREENED_OUT, np.inf, score)  # a kept start always exists
         best = int(np.argmin(score))
         o = jax.tree.map(lambda a: a[best], out)
         statuses = [_status(int(out.status[i]), bool(feas[i])) for i in range(k)]
@@ -256,7 +280,8 @@ class PlanningProblem:
 
 
 def _status(solver_status: int, is_feasible: bool) -> str:
-    return STATUS_NAMES[solver_status] if is_feasible else "infeasible"
+    screened_out = solver_status == SCREENED_OUT  # stopped early by design: its feasibility was not the point
+    return STATUS_NAMES[solver_status] if is_feasible or screened_out else "infeasible"
 
 
 def plan(scene: Scene | str, options: PlanOptions | None = None, starts: int = 1) -> PlanResult:

@@ -16,6 +16,7 @@ STATUS_NAMES = {
     2: "lower_level_not_converged",
     3: "line_search_failed",
     4: "nonfinite",
+    5: "screened_out",  # a start dropped by a screened multi-start (planner.screening)
 }
 IK_POSITION_TOLERANCE_MM = 1.0
 IK_ANGLE_TOLERANCE_DEG = 1.0
@@ -49,7 +50,7 @@ class PlanResult:
     clearance: np.ndarray  # (n + 1,) smallest sphere clearance per step, m
     solve_time_s: float  # the solve alone, compilation excluded
     compile_time_s: float  # ahead-of-time compilation for this call (0 when reused from an earlier one)
-    starts: dict  # objectives, statuses, best
+    starts: dict  # objectives, statuses (screened_out: dropped by a screened solve), best
     x_top: np.ndarray = dataclasses.field(repr=False)
     x_pose: np.ndarray = dataclasses.field(repr=False)
 

@@ -1,0 +1,121 @@
+"""Screened multi-start: every start gets a few top-level iterations, only the best go on to the full cap.
+
+Solving K starts in full costs K solves on a CPU core, whichever way they are batched. Most of a plan's
+top-level iterations refine a grasp whose basin is already clear after a few of them, so screening spends
+`iterations` on every start and the rest of the budget on the `keep` starts with the lowest objective there.
+The top level is a Newton method without memory (its Hessian approximation is rebuilt at every iterate), so a
+kept start continued from its grasp, keyframes and trajectory takes the same steps it would have taken
+uninterrupted. What screening can lose is a start that is behind after `iterations` but would have won.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..multilevel import History
+from .options import PlanOptions
+from .solve import SolveOutput
+
+# The status of a start dropped after screening (beside multilevel.Status's codes, result.STATUS_NAMES).
+SCREENED_OUT = 5
+
+
+@dataclasses.dataclass(frozen=True)
+class Screening:
+    """`iterations` top-level iterations for every start, then the full cap for the `keep` best."""
+
+    iterations: int
+    keep: int
+
+    def __post_init__(self):
+        for name in ("iterations", "keep"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"screening {name} = {value!r}: expected an integer >= 1")
+
+    @classmethod
+    def parse(cls, text: str) -> Screening:
+        """From "ITERATIONS:KEEP" (the CLI's `--screen 3:2`)."""
+        parts = text.split(":")
+        if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+            raise ValueError(f"--screen {text!r}: expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)")
+        return cls(int(parts[0]), int(parts[1]))
+
+    def __str__(self) -> str:
+        return f"{self.iterations}:{self.keep}"
+
+
+# (x_top0, x_pose0, x_motion0, offsets, warm): the start arrays of a batch (leading axis K) and the shared flag
+# that says whether x_pose0 and x_motion0 are solved lower levels to continue from (or a cold start's guesses).
+Starts = tuple
+# prepare(cap, starts): a thunk that solves `starts` with the top level capped at `cap` iterations (None: the
+# options' own cap) and returns the numpy output, and the seconds compiling it took.
+Prepare = Callable[[int | None, Starts], tuple[Callable[[], SolveOutput], float]]
+
+
+def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> tuple[SolveOutput, float, float]:
+    """Both rounds of a screened multi-start: (every start's merged output, compile seconds, solve seconds).
+
+    Both programs are compiled before the clock starts: the second round's shapes do not depend on the
+    first round's values. The solve time covers both rounds and the selection between them.
+    """
+    first_round, compile_s = prepare(screen.iterations, starts)
+    placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
+    compile_s += prepare(None, placeholder)[1]
+    t0 = time.perf_counter()
+    screened = first_round()
+    kept = kept_starts(screened.objective, screen.keep)
+    trajectory = screened.trajectory[kept]
+    warm = (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
+    continued = prepare(None, warm)[0]()
+    return merge(screened, continued, kept), compile_s, time.perf_counter() - t0
+
+
+def capped(options: PlanOptions, cap: int | None) -> PlanOptions:
+    """`options` with the top level capped at `cap` iterations (None: unchanged)."""
+    return options if cap is None else dataclasses.replace(options, max_iterations=cap)
+
+
+def kept_starts(objective: np.ndarray, keep: int) -> np.ndarray:
+    """Indices of the `keep` starts with the lowest objective (non-finite last; ties by index), in order."""
+    score = np.where(np.isfinite(objective), objective, np.inf)
+    return np.sort(np.argsort(score, kind="stable")[:keep])
+
+
+def merge(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> SolveOutput:
+    """Every start's outcome (numpy): the kept starts' continued solves, iterations and histories joined to
+    their screening ones; the others as screening left them, with status `SCREENED_OUT`."""
+    out = {name: np.array(value) for name, value in screened._asdict().items() if name not in ("history", "costs")}
+    costs = {name: np.array(value) for name, value in screened.costs.items()}
+    for name in out:
+        if name not in ("status", "iterations"):
+            out[name][kept] = getattr(continued, name)
+    for name in costs:
+        costs[name][kept] = continued.costs[name]
+    out["status"][:] = SCREENED_OUT
+    out["status"][kept] = continued.status
+    out["iterations"][kept] += continued.iterations
+    history = _joined_history(screened, continued, kept)
+    return SolveOutput(**out, history=history, costs=costs)
+
+
+def _joined_history(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> History:
+    # Entry 0 of a continued history re-evaluates the screening's last iterate: it is dropped.
+    k, first = screened.history.objective.shape
+    length = first + continued.history.objective.shape[1] - 1
+    joined = []
+    for a, b in zip(screened.history, continued.history, strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        fill = 0 if np.issubdtype(a.dtype, np.integer) else np.nan
+        rows = np.full((k, length), fill, dtype=a.dtype)
+        rows[:, :first] = a
+        for j, i in enumerate(kept):
+            used = int(screened.iterations[i]) + 1
+            rows[i, used:] = fill
+            rows[i, used : used + b.shape[1] - 1] = b[j, 1:]
+        joined.append(rows)
+    return History(*joined)

@@ -1,0 +1,78 @@
+"""Screened multi-start bookkeeping: which starts go on, and how their two rounds join (no solves here: the
+planner tests check a screened solve against the uninterrupted one)."""
+
+import numpy as np
+import pytest
+
+from jaxgrasp.multilevel import History
+from jaxgrasp.planner.result import STATUS_NAMES
+from jaxgrasp.planner.screening import SCREENED_OUT, Screening, kept_starts, merge
+from jaxgrasp.planner.solve import SolveOutput
+
+
+def _output(k: int, cap: int, objective, iterations, status) -> SolveOutput:
+    steps = np.arange(cap + 1, dtype=float)
+    used = steps[None, :] <= np.asarray(iterations)[:, None]
+    history = History(
+        objective=np.where(used, np.asarray(objective)[:, None] + cap - steps, np.nan),
+        grad_norm=np.where(used, 1.0, np.nan),
+        step_size=np.where(used, 1.0, np.nan),
+        lower_iterations=np.where(used, 3, 0).astype(np.int32),
+    )
+    return SolveOutput(
+        x_top=np.arange(k, dtype=float)[:, None] * np.ones((k, 3)),
+        x_pose=np.zeros((k, 6)),
+        trajectory=np.zeros((k, 5, 6)),
+        objective=np.asarray(objective, dtype=float),
+        status=np.asarray(status, dtype=np.int32),
+        iterations=np.asarray(iterations, dtype=np.int32),
+        grad_norm=np.ones(k),
+        lower_ok=np.ones(k, bool),
+        history=history,
+        costs=dict(total=np.asarray(objective, dtype=float)),
+        ik_position_error=np.zeros((k, 2)),
+        ik_angle_error=np.zeros((k, 2)),
+        clearance=np.ones((k, 5)),
+    )
+
+
+def test_the_lowest_finite_objectives_go_on_in_start_order():
+    assert kept_starts(np.array([3.0, np.nan, 1.0, 2.0, np.inf]), 2).tolist() == [2, 3]
+    assert kept_starts(np.array([np.nan, 5.0, np.nan]), 2).tolist() == [0, 1]  # NaN last, ties by index
+
+
+def test_kept_starts_join_both_rounds_the_others_are_screened_out():
+    screened = _output(4, 2, objective=[4.0, 1.0, 3.0, 2.0], iterations=[2, 2, 1, 2], status=[1, 1, 0, 1])
+    continued = _output(2, 5, objective=[0.5, 0.25], iterations=[3, 5], status=[0, 1])
+    kept = kept_starts(screened.objective, 2)
+    assert kept.tolist() == [1, 3]
+    out = merge(screened, continued, kept)
+    assert out.status.tolist() == [SCREENED_OUT, 0, SCREENED_OUT, 1] and STATUS_NAMES[SCREENED_OUT] == "screened_out"
+    assert out.iterations.tolist() == [2, 2 + 3, 1, 2 + 5]
+    assert out.objective.tolist() == [4.0, 0.5, 3.0, 0.25] and out.costs["total"].tolist() == [4.0, 0.5, 3.0, 0.25]
+    assert out.x_top[:, 0].tolist() == [0.0, 0.0, 2.0, 1.0]  # the continued starts' own results
+    # One history per start: the screening's entries, then the continuation's after its re-evaluated entry 0.
+    assert out.history.objective.shape == (4, 2 + 5 + 1)
+    np.testing.assert_array_equal(out.history.objective[1, :6], [3.0, 2.0, 1.0, 4.5, 3.5, 2.5])
+    assert np.isnan(out.history.objective[1, 6:]).all()
+    np.testing.assert_array_equal(out.history.objective[2, :2], [5.0, 4.0])
+    assert np.isnan(out.history.objective[2, 2:]).all() and out.history.lower_iterations[2, 2:].tolist() == [0] * 6
+    assert out.history.lower_iterations[3].tolist() == [3] * 8
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("3", "--screen '3': expected ITERATIONS:KEEP"),
+        ("a:2", "--screen 'a:2': expected ITERATIONS:KEEP"),
+        ("0:2", "screening iterations = 0: expected an integer >= 1"),
+        ("3:0", "screening keep = 0: expected an integer >= 1"),
+    ],
+)
+def test_bad_screening_is_one_clear_error(text, message):
+    with pytest.raises(ValueError, match="^" + message.replace("(", r"\(")):
+        Screening.parse(text)
+
+
+def test_screening_round_trips_through_its_text():
+    assert Screening.parse("3:2") == Screening(3, 2) and str(Screening(3, 2)) == "3:2"
