@@ -185,29 +185,27 @@ def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_d
 def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_own_solve():
     problem = PlanningProblem(ur5_scene())
     guesses, _ = problem.start_guesses(4)
-    batched = problem.solve(x_top0=guesses)
-    singles = []
-    for i in range(4):
-        singles.append(problem.solve(x_top0=guesses[i : i + 1]))
-        np.testing.assert_allclose(batched.starts["objectives"][i], singles[i].objective, rtol=1e-9)
-        assert i == 0 or singles[i].compile_time_s == 0  # the batch of one is compiled once, then reused
-    assert batched.objective == pytest.approx(min(batched.starts["objectives"]))
+    singles = [problem.solve(x_top0=guesses[i : i + 1]) for i in range(4)]
+    assert all(single.compile_time_s == 0 for single in singles[1:])  # the batch of one is compiled once
 
-    # Every start two top-level iterations, then the best one on to the cap (the batch of one's program, warm).
+    # Every start two top-level iterations in one batched program, then the best one on to the cap (the batch
+    # of one's program, warm).
     screened = problem.solve(x_top0=guesses, screen=Screening(iterations=2, keep=1))
     statuses = screened.starts["statuses"]
     (kept,) = [i for i, s in enumerate(statuses) if s != "screened_out"]
     assert screened.starts["best"] == kept and sum(s == "screened_out" for s in statuses) == 3
-    # Continued from its grasp, keyframes and trajectory, it takes the steps its uninterrupted solve took.
+    # Each batched start is its single solve: the screened-out ones stopped where theirs was after two iterations.
+    after_screening = [single.history["objective"][min(2, single.iterations)] for single in singles]
+    for i in set(range(4)) - {kept}:
+        np.testing.assert_allclose(screened.starts["objectives"][i], after_screening[i], rtol=1e-9)
+    # The kept one was the best there, and, continued from its grasp, keyframes and trajectory, it takes the steps
+    # of its uninterrupted solve.
+    assert after_screening[kept] <= min(after_screening) * (1 + 1e-9)
     alone = singles[kept]
     assert (screened.iterations, screened.status) == (alone.iterations, alone.status)
     np.testing.assert_allclose(screened.objective, alone.objective, rtol=1e-9)
     np.testing.assert_allclose(screened.history["objective"], alone.history["objective"], rtol=1e-9)
     np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
-    # It was the best after the screening iterations: the others stopped there, no lower.
-    after_screening = alone.history["objective"][min(2, alone.iterations)]
-    dropped = np.delete(screened.starts["objectives"], kept)
-    assert np.all(dropped >= after_screening), (dropped, after_screening)
 
 
 def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():
