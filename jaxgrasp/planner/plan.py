@@ -147,52 +147,43 @@ class PlanningProblem:
         The result's `compile_time_s` is the ahead-of-time compilation of this batch shape (0 when a problem
         of the same layout compiled it before) and `solve_time_s` the solve alone.
         """
-        _, static, args = self._solve_args(starts, x_top0, warm)
-        if screen is not None and warm is None and args[2].shape[0] > screen.keep:
-            out, compile_s, elapsed = solve_screened(
-                functools.partial(self._prepare, static, args), args[2:6] + (False,), screen
-            )
+        start = self._starts(starts, x_top0, warm)
+        if screen is not None and start[0].shape[0] > screen.keep:
+            out, compile_s, elapsed = solve_screened(self._prepare, start, screen)
             return self._result(out, elapsed, compile_s)
-        solve, compile_s = self._prepare(static, args, None, args[2:])
+        solve, compile_s = self._prepare(None, start)
         t0 = time.perf_counter()
         out = solve()
         return self._result(out, time.perf_counter() - t0, compile_s)
 
-    def _prepare(self, static, args, cap, start):
-        """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
-        (None: the options' cap): a thunk returning numpy outputs, and the seconds compiling took."""
-        levels, options, chunk = static
-        dtype = self.arrays.q_home.dtype
-        args = (*args[:2], *(jnp.asarray(a).astype(dtype) for a in start[:4]), jnp.bool_(start[4]))
-        executable, compile_s = compiled(_solve, (levels, capped(options, cap), chunk), args)
-        return lambda: jax.tree.map(np.asarray, jax.block_until_ready(executable(*args))), compile_s
-
     def compile(self, starts: int = 1, warm: PlanResult | None = None) -> float:
         """Compile the solve of `starts` starts (or a warm start) ahead of time; returns the seconds it took."""
-        return compiled(*self._solve_args(starts, None, warm))[1]
+        return self._prepare(None, self._starts(starts, None, warm))[1]
 
-    def _solve_args(self, starts, x_top0, warm) -> tuple:  # (function, static arguments, traced arguments)
+    def _prepare(self, cap: int | None, start: tuple):
+        """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
+        (None: the options' cap): a thunk returning numpy outputs, and the seconds compiling took."""
         # Starts vmapped together on an accelerator, in turn on a CPU (`starts.default_chunk`).
-        static = (self.levels, self.static_options, default_chunk(jax.devices()))
-        params = (self.arrays, self.weights)
+        static = (self.levels, capped(self.static_options, cap), default_chunk(jax.devices()))
         dtype = self.arrays.q_home.dtype
+        args = (self.arrays, self.weights, *(jnp.asarray(a).astype(dtype) for a in start[:4]), jnp.bool_(start[4]))
+        executable, compile_s = compiled(_solve, static, args)
+        return lambda: jax.tree.map(np.asarray, jax.block_until_ready(executable(*args))), compile_s
+
+    def _starts(self, starts, x_top0, warm) -> tuple:
+        """Start arrays (x_top0, x_pose0, x_motion0, offsets, warm): `starts` guesses, the given grasps, or a plan."""
         T, dof = self.layout.num_steps + 1, self.layout.dof
         if warm is not None:
-            guesses = jnp.asarray(warm.x_top)[None]
-            x_pose0 = jnp.asarray(warm.x_pose)[None]
-            x_motion0 = jnp.asarray(warm.trajectory)[None]
-            offsets = jnp.zeros_like(x_motion0)
+            x_top0, x_pose0, x_motion0 = (jnp.asarray(a)[None] for a in (warm.x_top, warm.x_pose, warm.trajectory))
+            return x_top0, x_pose0, x_motion0, jnp.zeros_like(x_motion0), True
+        if x_top0 is None:
+            guesses, offsets = self.start_guesses(starts)
         else:
-            if x_top0 is None:
-                guesses, offsets = self.start_guesses(starts)
-            else:
-                guesses = jnp.atleast_2d(jnp.asarray(x_top0))
-                offsets = jnp.zeros((guesses.shape[0], T, dof))
-            home = home_pose(self.layout, self.arrays)
-            x_pose0 = jnp.broadcast_to(home, (guesses.shape[0], *home.shape))
-            x_motion0 = jnp.zeros_like(offsets)  # unused: a cold start joins its solved keyframes
-        start_arrays = tuple(a.astype(dtype) for a in (guesses, x_pose0, x_motion0, offsets))
-        return _solve, static, (*params, *start_arrays, jnp.bool_(warm is not None))
+            guesses = jnp.atleast_2d(jnp.asarray(x_top0))
+            offsets = jnp.zeros((guesses.shape[0], T, dof))
+        home = home_pose(self.layout, self.arrays)
+        x_pose0 = jnp.broadcast_to(home, (guesses.shape[0], *home.shape))
+        return guesses, x_pose0, jnp.zeros_like(offsets), offsets, False  # x_motion0 unused: keyframes are joined
 
     def _result(self, out: SolveOutput, elapsed: float, compile_s: float) -> PlanResult:
         k = out.objective.shape[0]
