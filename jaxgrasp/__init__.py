@@ -16,6 +16,7 @@ from .planner import PlanningProblem as PlanningProblem
 from .planner import PlanOptions as PlanOptions
 from .planner import PlanResult as PlanResult
 from .planner import Screening as Screening
+from .planner import TopDerivatives as TopDerivatives
 from .planner import Weights as Weights
 from .planner import plan as plan
 from .planner import replan as replan

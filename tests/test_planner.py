@@ -70,16 +70,18 @@ def test_total_gradient_matches_finite_differences_of_resolved_levels(gradient_p
 
 def test_sensitivities_match_finite_differences(gradient_problem):
     problem = gradient_problem
-    # One compiled program gives both the re-solved lower solutions (for the differences) and their tangents.
-    solve_with_tangent = jax.jit(lambda x, dx: jax.jvp(problem.lower_solution, (x,), (dx,)))
     x = problem.x_top_init + jnp.array([0.02, 0.002, 0.1])
+    at = problem.top_derivatives(x)
     h = 1e-5
-    for e in jnp.eye(3):
-        _, (d_motion, d_pose) = solve_with_tangent(x, e)
-        plus, minus = solve_with_tangent(x + h * e, e)[0], solve_with_tangent(x - h * e, e)[0]
-        for tangent, p, m in ((d_motion, plus[0], minus[0]), (d_pose, plus[1], minus[1])):
-            fd = (np.asarray(p) - np.asarray(m)) / (2 * h)
-            assert np.linalg.norm(np.asarray(tangent) - fd) <= 1e-5 * max(np.linalg.norm(fd), 1e-3)
+    for i, e in enumerate(jnp.eye(3)):
+        plus, minus = problem.top_derivatives(x + h * e), problem.top_derivatives(x - h * e)
+        for name in ("motion", "pose"):
+            fd = (np.asarray(getattr(plus, f"x_{name}")) - np.asarray(getattr(minus, f"x_{name}"))) / (2 * h)
+            tangent = np.asarray(getattr(at, f"d_{name}"))[..., i]
+            assert np.linalg.norm(tangent - fd) <= 1e-5 * max(np.linalg.norm(fd), 1e-3), name
+    # The objective and gradient come from the same program as the ones the other tests check.
+    np.testing.assert_allclose(at.objective, problem.top_objective(x))
+    np.testing.assert_allclose(at.gradient, problem.top_gradient(x))
 
 
 def test_warm_rederivatives_continue_the_plans_own_branch(gradient_problem):

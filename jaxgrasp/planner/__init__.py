@@ -5,6 +5,7 @@ from .batch import solve_starts as solve_starts
 from .options import PlanOptions as PlanOptions
 from .options import Weights as Weights
 from .plan import PlanningProblem as PlanningProblem
+from .plan import TopDerivatives as TopDerivatives
 from .plan import block_trajectories as block_trajectories
 from .plan import plan as plan
 from .plan import replan as replan

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -81,30 +82,31 @@ class PlanningProblem:
     # from its previous iterate; `warm=result` starts them from that plan's trajectory and keyframes instead.
     def top_objective(self, x_top: jax.Array, warm: PlanResult | None = None) -> jax.Array:
         """O_grasp(x_top) with the pose and motion levels re-solved (from the initial guess, or from `warm`)."""
-        return _top_objective(
-            self.levels, self.static_options, self.arrays, self.weights, x_top, self._lowers(x_top, warm)
-        )
+        return self.top_derivatives(x_top, warm).objective
 
     def top_gradient(self, x_top: jax.Array, warm: PlanResult | None = None) -> jax.Array:
         """Exact total gradient dO_grasp/dx_top through the re-solved lower levels (implicit sensitivities)."""
-        return _top_gradient(
-            self.levels, self.static_options, self.arrays, self.weights, x_top, self._lowers(x_top, warm)
-        )
+        return self.top_derivatives(x_top, warm).gradient
 
-    def lower_solution(self, x_top: jax.Array, warm: PlanResult | None = None):
-        """(x_motion, x_pose) re-solved for x_top (differentiable; started as in `top_objective`)."""
-        return _lower_solution(
-            self.levels, self.static_options, self.arrays, self.weights, x_top, self._lowers(x_top, warm)
-        )
-
-    def _lowers(self, x_top: jax.Array, warm: PlanResult | None):
-        if warm is None:  # a start, not a function of x_top: no derivative flows through it
-            x_top = jax.lax.stop_gradient(x_top)
-            return _cold_lowers(self.levels, self.static_options, self.arrays, self.weights, x_top)
+    def top_derivatives(self, x_top: jax.Array, warm: PlanResult | None = None) -> TopDerivatives:
+        """The re-solved objective, its total gradient, the lower solutions and their sensitivities to x_top
+        (lower levels started as in `top_objective`), from one compiled program."""
         dtype = self.arrays.q_home.dtype
-        # The motion level's pinned entries are placeholders (zero at its optimum); the keyframes hold them.
-        x_motion = jnp.where(self.arrays.pinned, 0.0, jnp.asarray(warm.trajectory, dtype))
-        return x_motion, jnp.asarray(warm.x_pose, dtype)
+        if warm is None:  # placeholders, unused: the program solves the keyframes and trajectory for x_top
+            x_motion = jnp.zeros((self.layout.num_steps + 1, self.layout.dof), dtype)
+            x_pose = home_pose(self.layout, self.arrays)
+        else:  # the motion level's pinned entries are placeholders (zero at its optimum); the keyframes hold them
+            x_motion = jnp.where(self.arrays.pinned, 0.0, jnp.asarray(warm.trajectory, dtype))
+            x_pose = jnp.asarray(warm.x_pose, dtype)
+        return _top_derivatives(
+            self.levels,
+            self.static_options,
+            self.arrays,
+            self.weights,
+            jnp.asarray(x_top, dtype),
+            (x_motion, x_pose.astype(dtype)),
+            jnp.bool_(warm is not None),
+        )
 
     # -- solving ----------------------------------------------------------------------------------------
     def start_guesses(self, starts: int) -> tuple[jax.Array, jax.Array]:
@@ -308,29 +310,39 @@ def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, 
     return map_starts(group, (x_top0, x_pose0, x_motion0, offsets), chunk)
 
 
-# -- jitted derivative helpers ------------------------------------------------------------------------------
+# -- derivatives of the top level, compiled -------------------------------------------------------------
+class TopDerivatives(NamedTuple):
+    """The top objective re-solved at x_top and its derivatives through the lower levels' implicit solutions."""
+
+    objective: jax.Array  # O_grasp(x_top, x_motion*(x_top), x_pose*(x_top))
+    gradient: jax.Array  # (num_top,) dO_grasp/dx_top
+    x_motion: jax.Array  # (n + 1, dof) the re-solved trajectory
+    x_pose: jax.Array  # (pose dims,) the re-solved keyframes
+    d_motion: jax.Array  # (n + 1, dof, num_top) dx_motion*/dx_top
+    d_pose: jax.Array  # (pose dims, num_top) dx_pose*/dx_top
+
+
 @functools.partial(jax.jit, static_argnums=(0, 1))
 @full_precision
-def _cold_lowers(levels, options, arrays, weights, x_top):
-    # A separate program: warm and cold re-solves then share one compiled objective (and gradient).
-    return lower_warm_start(levels, options, arrays, weights, x_top, home_pose(levels.layout, arrays))
-
-
-def _top_objective_impl(levels, options, arrays, weights, x_top, lowers):
+def _top_derivatives(levels, options, arrays, weights, x_top, lowers, warm):
+    # One forward-mode pass gives all of them: the objective and the lower solutions ride along as values, and
+    # their tangents along each top coordinate are the implicit sensitivities. Cold and warm starts are one
+    # program too (`warm` is traced), so all of these compile once per layout.
     problem = levels.problem(options)
-    return problem.reduced_objective(2, x_top, lowers, (), (arrays, weights), tolerances(weights))
+    params, tols = (arrays, weights), tolerances(weights)
 
+    def cold():  # a start, not a function of x_top: no derivative flows through it
+        return lower_warm_start(levels, options, arrays, weights, jax.lax.stop_gradient(x_top), lowers[1])
 
-_top_objective = jax.jit(full_precision(_top_objective_impl), static_argnums=(0, 1))
-_top_gradient = jax.jit(jax.jacfwd(full_precision(_top_objective_impl), argnums=4), static_argnums=(0, 1))
+    lowers = jax.lax.cond(warm, lambda: lowers, cold)
 
+    def solved(x):
+        (x_motion, x_pose), _ = problem.solve_below(2, x, lowers, (), params, tols)
+        values = (problem.levels[2].objective(x, (x_motion, x_pose), (), params), x_motion, x_pose)
+        return values, values
 
-def _lower_solution_impl(levels, options, arrays, weights, x_top, lowers):
-    problem = levels.problem(options)
-    return problem.lower_solution(2, x_top, lowers, (), (arrays, weights), tolerances(weights))
-
-
-_lower_solution = jax.jit(full_precision(_lower_solution_impl), static_argnums=(0, 1))
+    (gradient, d_motion, d_pose), (objective, x_motion, x_pose) = jax.jacfwd(solved, has_aux=True)(x_top)
+    return TopDerivatives(objective, gradient, x_motion, x_pose, d_motion, d_pose)
 
 
 def block_trajectories(problem: PlanningProblem, result: PlanResult) -> tuple[np.ndarray, np.ndarray]:
