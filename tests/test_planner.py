@@ -10,13 +10,8 @@ import numpy as np
 import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, replan
+from jaxgrasp.planner import starts
 from jaxgrasp.planner.aot import compiled
-from jaxgrasp.planner.starts import (
-    default_chunk,
-    default_line_search_trials,
-    default_motion_solver,
-    map_starts,
-)
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -150,17 +145,29 @@ def test_replan_starts_from_the_previous_plan_and_reuses_its_executable(blocked_
     assert abs(again.grasps[0]["x"] - optimized.grasps[0]["x"]) < 0.02
 
 
+def collatz_steps(x):
+    # A while-loop whose trip count depends on the start: vmapped lanes must not mix.
+    return jax.lax.while_loop(
+        lambda c: c[0] != 1, lambda c: (jnp.where(c[0] % 2 == 0, c[0] // 2, 3 * c[0] + 1), c[1] + 1), (x, 0)
+    )[1]
+
+
+COLLATZ_STARTS, COLLATZ_STEPS = np.array([1, 6, 7, 12, 27]), [0, 8, 16, 9, 111]
+
+
 @pytest.mark.parametrize("chunk", [None, 1, 2, 5])
 def test_map_starts_covers_every_start_in_order(chunk):
-    # 5 starts in chunks of 2 leave a remainder of 1; a while-loop whose trip count depends on the start
-    # checks that vmapped lanes and sequential chunks give the same per-start results.
-    def collatz_steps(x):
-        return jax.lax.while_loop(
-            lambda c: c[0] != 1, lambda c: (jnp.where(c[0] % 2 == 0, c[0] // 2, 3 * c[0] + 1), c[1] + 1), (x, 0)
-        )[1]
+    # 5 starts in chunks of 2 leave a remainder of 1: vmapped lanes and sequential chunks give the same results.
+    np.testing.assert_array_equal(starts.map_starts(jax.vmap(collatz_steps), COLLATZ_STARTS, chunk), COLLATZ_STEPS)
 
-    starts = jnp.array([1, 6, 7, 12, 27])
-    np.testing.assert_array_equal(map_starts(jax.vmap(collatz_steps), starts, chunk), [0, 8, 16, 9, 111])
+
+@pytest.mark.parametrize("group", [1, 2, 5])
+def test_start_groups_cover_every_start_in_order(group):
+    # 5 starts in groups of 2: the last group is one start and a copy of the first, whose result is dropped.
+    groups = starts.split_groups((COLLATZ_STARTS,), group)
+    assert {g[0].shape for g in groups} == {(group,)}  # one program for every run
+    run = jax.jit(jax.vmap(collatz_steps))
+    np.testing.assert_array_equal(starts.join_groups([run(*g) for g in groups], 5), COLLATZ_STEPS)
 
 
 def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
@@ -177,7 +184,7 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
 
 def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_dense():
     cpu, gpu = jax.devices("cpu"), [types.SimpleNamespace(platform="gpu")]
-    defaults = (default_chunk, default_line_search_trials, default_motion_solver)
+    defaults = (starts.default_chunk, starts.default_line_search_trials, starts.default_motion_solver)
     assert tuple(f(cpu) for f in defaults) == (1, 1, "banded")
     assert tuple(f(gpu) for f in defaults) == (None, 8, "dense")
     options = PlanningProblem(ur5_scene()).options  # the scene sets none: the CPU's
@@ -189,6 +196,10 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
     guesses, _ = problem.start_guesses(4)
     singles = [problem.solve(x_top0=guesses[i : i + 1]) for i in range(4)]
     assert all(single.compile_time_s == 0 for single in singles[1:])  # the batch of one is compiled once
+    # On a CPU the four starts run one after the other by the same one-start program: nothing to compile.
+    batch = problem.solve(x_top0=guesses)
+    assert batch.compile_time_s == 0
+    np.testing.assert_array_equal(batch.starts["objectives"], [single.objective for single in singles])
 
     # Every start two top-level iterations in one batched program, then the best one on to the cap (the batch
     # of one's program, warm).

@@ -22,7 +22,14 @@ from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, capped, solve_screened
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
-from .starts import default_chunk, default_line_search_trials, default_motion_solver, map_starts
+from .starts import (
+    default_chunk,
+    default_line_search_trials,
+    default_motion_solver,
+    join_groups,
+    map_starts,
+    split_groups,
+)
 
 # rad: standard deviation of a start's mid-trajectory joint offset. With 8 starts on the 20 random UR5 tasks
 # (seed 0) 0.4 solved one task more than 0.1 (17 against 16) and lost none: a larger bump can put the first
@@ -140,8 +147,8 @@ class PlanningProblem:
         warm: PlanResult | None = None,
         screen: Screening | None = None,
     ) -> PlanResult:
-        """Plan with `starts` initial guesses in one program (vmapped on an accelerator, in turn on a CPU);
-        returns the best.
+        """Plan with `starts` initial guesses (vmapped together on an accelerator; on a CPU one after the other, by
+        the one-start program, so that every K uses the same executable); returns the best.
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
         `screen`: with more starts than it keeps, every start runs `screen.iterations` top-level iterations and
@@ -165,12 +172,16 @@ class PlanningProblem:
     def _prepare(self, cap: int | None, start: tuple):
         """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
         (None: the options' cap): a thunk returning numpy outputs, and the seconds compiling took."""
-        # Starts vmapped together on an accelerator, in turn on a CPU (`starts.default_chunk`).
-        static = (self.levels, capped(self.static_options, cap), default_chunk(jax.devices()))
+        # Starts vmapped together on an accelerator; on a CPU one at a time (`starts.default_chunk`), each by a run
+        # of the one-start program, so that no K needs a compile of its own.
+        k = start[0].shape[0]
         dtype = self.arrays.q_home.dtype
-        args = (self.arrays, self.weights, *(jnp.asarray(a).astype(dtype) for a in start[:4]), jnp.bool_(start[4]))
-        executable, compile_s = compiled(_solve, static, args)
-        return lambda: jax.tree.map(np.asarray, jax.block_until_ready(executable(*args))), compile_s
+        per_start = tuple(jnp.asarray(a).astype(dtype) for a in start[:4])
+        groups = split_groups(per_start, default_chunk(jax.devices()) or k)
+        shared, warm = (self.arrays, self.weights), jnp.bool_(start[4])
+        static = (self.levels, capped(self.static_options, cap), None)  # a group's starts all at once
+        executable, compile_s = compiled(_solve, static, (*shared, *groups[0], warm))
+        return lambda: join_groups([executable(*shared, *g, warm) for g in groups], k), compile_s
 
     def _starts(self, starts, x_top0, warm) -> tuple:
         """Start arrays (x_top0, x_pose0, x_motion0, offsets, warm): `starts` guesses, the given grasps, or a plan."""

@@ -7,6 +7,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def default_chunk(devices: list) -> int | None:
@@ -52,3 +53,19 @@ def map_starts(solve_group: Callable[[Any], Any], starts: Any, chunk: int | None
         return out
     rest = solve_group(jax.tree.map(lambda a: a[full:], starts))
     return jax.tree.map(lambda a, b: jnp.concatenate([a, b]), out, rest)
+
+
+def split_groups(per_start: tuple, group: int) -> list[tuple]:
+    """Arrays with a leading start axis, cut into groups of `group` starts for one program to solve in turn;
+    the last group is filled up with copies of the first start (real solves, whose outputs `join_groups` drops).
+    """
+    k = per_start[0].shape[0]
+    padded = -(-k // group) * group
+    filled = [np.concatenate([a, np.repeat(a[:1], padded - k, axis=0)]) for a in map(np.asarray, per_start)]
+    return [tuple(a[i : i + group] for a in filled) for i in range(0, padded, group)]
+
+
+def join_groups(outputs: list, starts: int) -> Any:
+    """The groups' outputs (pytrees, leading start axis) as one of numpy arrays, the first `starts` of them."""
+    outputs = jax.block_until_ready(outputs)
+    return jax.tree.map(lambda *a: np.concatenate([np.asarray(x) for x in a])[:starts], *outputs)
