@@ -88,7 +88,8 @@ class PlanningProblem:
     # from the initial guess they may land on another branch than a plan's own solver did, which continued
     # from its previous iterate; `warm=result` starts them from that plan's trajectory and keyframes instead.
     def top_objective(self, x_top: jax.Array, warm: PlanResult | None = None) -> jax.Array:
-        """O_grasp(x_top) with the pose and motion levels re-solved (from the initial guess, or from `warm`)."""
+        """O_grasp(x_top) with the pose and motion levels re-solved (from the initial guess, or from `warm`);
+        evaluated by `top_derivatives`, whose one program also carries the tangents (cheap beside the re-solve)."""
         return self.top_derivatives(x_top, warm).objective
 
     def top_gradient(self, x_top: jax.Array, warm: PlanResult | None = None) -> jax.Array:
@@ -111,7 +112,7 @@ class PlanningProblem:
             self.arrays,
             self.weights,
             jnp.asarray(x_top, dtype),
-            (x_motion, x_pose.astype(dtype)),
+            (x_motion, x_pose),
             jnp.bool_(warm is not None),
         )
 
