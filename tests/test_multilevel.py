@@ -623,6 +623,28 @@ def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_optio
         assert len(set(np.asarray(nested.stats.iterations).tolist())) > 1  # the starts stop at different iterations
 
 
+def test_a_traced_top_level_cap_stops_both_loops_where_the_static_cap_does():
+    # One program for every cap (screening's first round): the traced `top_steps` must give the iterates of a
+    # stack whose top level has that many `max_steps`, in the nested and the flat loop.
+    tols = (1e-12, 1e-11, 1e-8)
+    starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
+    warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
+    static = flat_stack(NewtonOptions(max_steps=3), DenseHessian())
+    traced = flat_stack(NewtonOptions(max_steps=40), DenseHessian())
+    expected = jax.jit(jax.vmap(static.solve, in_axes=(0, 0, None, None)))(starts, warm, T_PARAMS, tols)
+    cap = jnp.int32(3)
+    nested = jax.jit(jax.vmap(traced.solve, in_axes=(0, 0, None, None, None)))(starts, warm, T_PARAMS, tols, cap)
+    flat = jax.jit(solve_flat, static_argnums=(0, 5))(traced, starts, warm, T_PARAMS, tols, 0.0, cap)
+    assert np.any(np.asarray(expected.stats.status) == Status.MAX_STEPS)  # the cap stops some starts
+    for solution in (nested, flat):
+        for name in ("status", "iterations", "lower_iterations"):
+            np.testing.assert_array_equal(getattr(solution.stats, name), getattr(expected.stats, name), err_msg=name)
+        for x, x_expected in zip(solution.xs, expected.xs, strict=True):
+            np.testing.assert_allclose(x, x_expected, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(solution.stats.history.objective[:, :4], expected.stats.history.objective)
+        assert np.all(np.isnan(solution.stats.history.objective[:, 4:]))  # the buffer is sized by max_steps
+
+
 def test_flat_loop_refuses_a_middle_level_that_reads_the_levels_below():
     with pytest.raises(ValueError, match=r"level 1 .*uses_lower=True"):
         solve_flat(DENSE_TRI, jnp.zeros((2, N_TOP)), (jnp.zeros((2, N_BOT)), jnp.zeros((2, N_MID))), T_PARAMS, TRI_TOLS)

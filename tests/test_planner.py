@@ -201,9 +201,10 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
     assert batch.compile_time_s == 0
     np.testing.assert_array_equal(batch.starts["objectives"], [single.objective for single in singles])
 
-    # Every start two top-level iterations in one batched program, then the best one on to the cap (the batch
-    # of one's program, warm).
+    # Every start two top-level iterations, then the best one on to the cap (warm): on a CPU both rounds are runs
+    # of the one-start program (the cap is a traced argument), so screening compiles nothing either.
     screened = problem.solve(x_top0=guesses, screen=Screening(iterations=2, keep=1))
+    assert screened.compile_time_s == 0
     statuses = screened.starts["statuses"]
     (kept,) = [i for i, s in enumerate(statuses) if s != "screened_out"]
     assert screened.starts["best"] == kept and sum(s == "screened_out" for s in statuses) == 3

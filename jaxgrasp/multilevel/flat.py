@@ -145,14 +145,17 @@ def _level_round(level, value, system, tol, loop: _LevelLoop, dtype) -> _LevelLo
     )
 
 
-def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols, system_quorum: float = 0.0) -> Solution:
+def solve_flat(
+    problem: MultilevelProblem, x_top0, lowers_warm, params, tols, system_quorum: float = 0.0, top_steps=None
+) -> Solution:
     """Solve `problem` from a batch of top-level guesses `x_top0` (leading axis: starts) with per-start lower
     warm starts `lowers_warm` (bottom first, same leading axis); `params` and `tols` are shared.
 
     `system_quorum` (static): the top-level Newton systems are computed once at least this fraction of the
     unfinished starts waits for one, or no lane has lower-level work left; 0 computes them as soon as any start
     needs one. Waiting starts stall, so it trades their loop iterations for fewer costly system rounds; the
-    iterates are the same.
+    iterates are the same. `top_steps` (traced; None: the top level's `max_steps`) caps the top-level iterations,
+    as in `MultilevelProblem.solve`.
 
     Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
     """
@@ -169,6 +172,7 @@ def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols, sy
             raise ValueError(f"solve_flat: level {k} uses an exact or secant Hessian; only the top level may")
     top = levels[top_k]
     opts = top.options
+    limit = opts.max_steps if top_steps is None else jnp.minimum(top_steps, opts.max_steps)
     trials = opts.line_search_trials
     dtype = jnp.result_type(*jax.tree.leaves(x_top0))
     _, top_system, memory_template = problem.newton_functions(
@@ -282,7 +286,7 @@ def solve_flat(problem: MultilevelProblem, x_top0, lowers_warm, params, tols, sy
             h.step_size.at[it].set(jnp.where(it > 0, s.step, 0.0)),
             h.lower_iterations.at[it].set(s.spent),
         )
-        running = (status < 0) & (it < opts.max_steps)
+        running = (status < 0) & (it < limit)
         return s._replace(
             g=g_t,
             d=d_t,

@@ -118,11 +118,14 @@ class MultilevelProblem:
 
         return value_fn, system, None
 
-    def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols):
-        """Minimise level k from x0 (lower levels re-solved). Returns (x_k, lowers, stats)."""
+    def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols, step_limit=None):
+        """Minimise level k from x0 (lower levels re-solved), at most `step_limit` iterations (traced; None: the
+        level's `max_steps`). Returns (x_k, lowers, stats)."""
         level = self.levels[k]
         value_fn, system, memory0 = self.newton_functions(k, x0, uppers, params, tols)
-        x, lowers, stats = newton_minimize(value_fn, system, x0, lowers_warm, tols[k], level.options, memory0)
+        x, lowers, stats = newton_minimize(
+            value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit
+        )
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
             status = jnp.where(
@@ -179,14 +182,15 @@ class MultilevelProblem:
         return (*self.lowers_tangent(j, x_j, lows_j, up_j, params, tols, dx_j, d_up_j, d_params), dx_j)
 
     # -- top level ------------------------------------------------------------------------------------
-    def solve(self, x_top0, lowers_warm, params, tols) -> Solution:
+    def solve(self, x_top0, lowers_warm, params, tols, top_steps=None) -> Solution:
         """Solve the whole stack from an initial top-level guess and warm starts for the levels below.
 
-        `tols` holds one gradient-norm tolerance per level (bottom first). Pure and jittable; `jax.vmap`
-        over `x_top0` (and `lowers_warm`) gives a multi-start solve.
+        `tols` holds one gradient-norm tolerance per level (bottom first); `top_steps` (traced; None: the top
+        level's `max_steps`) caps the top level's iterations. Pure and jittable; `jax.vmap` over `x_top0` (and
+        `lowers_warm`) gives a multi-start solve.
         """
         k = self.num_levels - 1
-        x, lowers, stats = self.solve_level(k, x_top0, lowers_warm, (), params, tols)
+        x, lowers, stats = self.solve_level(k, x_top0, lowers_warm, (), params, tols, top_steps)
         return Solution((*lowers, x), stats, stats.lower_ok)
 
     def reduced_objective(self, k: int, x_k, lowers_warm, uppers, params, tols):

@@ -95,6 +95,7 @@ def newton_minimize(
     tol: jax.Array,
     options: NewtonOptions,
     memory0: Any = None,
+    step_limit: jax.Array | None = None,
 ) -> tuple[Any, Any, NewtonStats]:
     """Minimise `value_fn(x, aux)[0]` from `x0`.
 
@@ -102,7 +103,8 @@ def newton_minimize(
     warm start `aux_warm`); `system_fn(x, aux) -> (g, d)` gives the gradient and a descent direction.
     With `memory0` (e.g. a secant correction's state), `system_fn(x, aux, memory) -> (g, d, memory)` instead,
     and the memory of each accepted iterate is passed to the next.
-    Stops when ||g|| <= tol. Returns the minimiser, its `aux`, and statistics with the history.
+    Stops when ||g|| <= tol, or after `step_limit` iterations (traced, at most `options.max_steps`, which sizes the
+    history: one program serves every cap). Returns the minimiser, its `aux`, and statistics with the history.
 
     Each function has a single call site: iteration 0 is a zero step (d = 0 is accepted against f = +inf),
     which evaluates the initial point. Nested levels are traced (and compiled) once instead of twice.
@@ -139,8 +141,10 @@ def newton_minimize(
         () if memory0 is None else memory0,
     )
 
+    limit = options.max_steps if step_limit is None else jnp.minimum(step_limit, options.max_steps)
+
     def running(s: State):
-        return (s.status < 0) & (s.it < options.max_steps)
+        return (s.status < 0) & (s.it < limit)
 
     trials = options.line_search_trials
 

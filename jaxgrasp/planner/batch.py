@@ -23,7 +23,7 @@ from jax.sharding import PartitionSpec as P
 from .aot import compiled
 from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
-from .screening import Screening, capped, solve_screened
+from .screening import Screening, solve_screened, top_steps
 from .solve import home_pose
 from .starts import default_chunk
 
@@ -131,9 +131,9 @@ def _cold(problem: PlanningProblem, guesses, offsets):
 
 def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
     """`start` solved sharded over `devices` with the top level capped at `cap` iterations (None: the options'
-    cap): a thunk that runs the compiled program and returns the real starts' numpy outputs, and the seconds
-    compiling took (0 if cached). The starts are padded up to a multiple of the device count with copies of the
-    first."""
+    cap; traced, so both screening rounds of a shape share a program): a thunk that runs the compiled program and
+    returns the real starts' numpy outputs, and the seconds compiling took (0 if cached). The starts are padded up
+    to a multiple of the device count with copies of the first."""
     x_top0, x_pose0, x_motion0, offsets, warm = start
     mesh = Mesh(np.array(devices), (AXIS,))
     k = x_top0.shape[0]
@@ -149,8 +149,9 @@ def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
         jax.device_put(problem.weights, replicated),
         *per_start,
         jax.device_put(jnp.bool_(warm), replicated),
+        jax.device_put(top_steps(problem.static_options, cap), replicated),
     )
-    static = (problem.levels, capped(problem.static_options, cap), mesh, chunk)
+    static = (problem.levels, problem.static_options, mesh, chunk)
     executable, compile_s = compiled(_sharded_solve, static, args)
 
     def solve():
@@ -160,11 +161,11 @@ def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
 
 
 def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, *starts):
-    """`plan._solve` on every device's shard of the starts (x_top0, x_pose0, x_motion0, offsets, warm)."""
+    """`plan._solve` on every device's shard of the starts (x_top0, x_pose0, x_motion0, offsets, warm, cap)."""
     shard = functools.partial(_solve, levels, options, chunk)
     # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
     # shard_map types as replicated while the loop bodies make them per-device; the shards never
     # communicate, so that check has nothing to protect here.
     along = (P(AXIS),) * 4
-    batched = jax.shard_map(shard, mesh=mesh, in_specs=(P(), P(), *along, P()), out_specs=P(AXIS), check_vma=False)
+    batched = jax.shard_map(shard, mesh=mesh, in_specs=(P(), P(), *along, P(), P()), out_specs=P(AXIS), check_vma=False)
     return batched(arrays, weights, *starts)

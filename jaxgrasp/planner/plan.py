@@ -20,7 +20,7 @@ from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
 from .result import STATUS_NAMES, PlanResult, feasible
-from .screening import SCREENED_OUT, Screening, capped, solve_screened
+from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
 from .starts import (
     default_chunk,
@@ -153,7 +153,7 @@ class PlanningProblem:
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
         `screen`: with more starts than it keeps, every start runs `screen.iterations` top-level iterations and
-        only the `screen.keep` best go on to the full cap (`planner.screening`; two programs).
+        only the `screen.keep` best go on to the full cap (`planner.screening`; on a CPU both rounds run one program).
         The result's `compile_time_s` is the ahead-of-time compilation of this batch shape (0 when a problem
         of the same layout compiled it before) and `solve_time_s` the solve alone.
         """
@@ -172,17 +172,19 @@ class PlanningProblem:
 
     def _prepare(self, cap: int | None, start: tuple):
         """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
-        (None: the options' cap): a thunk returning numpy outputs, and the seconds compiling took."""
+        (None: the options' cap; a traced argument, so every cap runs one program): a thunk returning numpy
+        outputs, and the seconds compiling took."""
         # Starts vmapped together on an accelerator; on a CPU one at a time (`starts.default_chunk`), each by a run
         # of the one-start program, so that no K needs a compile of its own.
         k = start[0].shape[0]
         dtype = self.arrays.q_home.dtype
         per_start = tuple(jnp.asarray(a).astype(dtype) for a in start[:4])
         groups = split_groups(per_start, default_chunk(jax.devices()) or k)
-        shared, warm = (self.arrays, self.weights), jnp.bool_(start[4])
-        static = (self.levels, capped(self.static_options, cap), None)  # a group's starts all at once
-        executable, compile_s = compiled(_solve, static, (*shared, *groups[0], warm))
-        return lambda: join_groups([executable(*shared, *g, warm) for g in groups], k), compile_s
+        shared = (self.arrays, self.weights)
+        run = (jnp.bool_(start[4]), top_steps(self.static_options, cap))
+        static = (self.levels, self.static_options, None)  # a group's starts all at once
+        executable, compile_s = compiled(_solve, static, (*shared, *groups[0], *run))
+        return lambda: join_groups([executable(*shared, *g, *run) for g in groups], k), compile_s
 
     def _starts(self, starts, x_top0, warm) -> tuple:
         """Start arrays (x_top0, x_pose0, x_motion0, offsets, warm): `starts` guesses, the given grasps, or a plan."""
@@ -300,12 +302,13 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
 
 
 # -- the multi-start solve, compiled by `aot.compiled` ----------------------------------------------------
-def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm):
+def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm, cap):
     """Cold and warm starts in one program, so a replan reuses the plan's executable; `chunk` starts solved together
     at a time (`starts.map_starts`, `solve.solve_group`).
 
     `warm` (traced, shared by all starts) picks the lower levels' start: the given keyframes and trajectory, or
     (cold) keyframes solved for each grasp guess from `x_pose0`, joined by straight lines plus `offsets`.
+    `cap` (traced) caps the top-level iterations, so a screening round runs the full solve's program.
     """
 
     def lower_start(x_top, x_pose, x_motion, offset):
@@ -317,7 +320,7 @@ def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, 
     def group(starts):
         x_top, x_pose, x_motion, offset = starts
         motion, pose = jax.vmap(lower_start)(x_top, x_pose, x_motion, offset)
-        return solve_group(levels, options, arrays, weights, x_top, pose, motion)
+        return solve_group(levels, options, arrays, weights, x_top, pose, motion, cap)
 
     return map_starts(group, (x_top0, x_pose0, x_motion0, offsets), chunk)
 

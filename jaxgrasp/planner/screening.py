@@ -14,6 +14,8 @@ import dataclasses
 import time
 from collections.abc import Callable
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from ..multilevel import History
@@ -60,8 +62,9 @@ Prepare = Callable[[int | None, Starts], tuple[Callable[[], SolveOutput], float]
 def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> tuple[SolveOutput, float, float]:
     """Both rounds of a screened multi-start: (every start's merged output, compile seconds, solve seconds).
 
-    Both programs are compiled before the clock starts: the second round's shapes do not depend on the
-    first round's values. The solve time covers both rounds and the selection between them.
+    Both rounds are compiled before the clock starts: the second round's shapes do not depend on the
+    first round's values (the cap is a traced argument, so rounds of the same shape share one program). The solve
+    time covers both rounds and the selection between them.
     """
     first_round, compile_s = prepare(screen.iterations, starts)
     placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
@@ -75,9 +78,10 @@ def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> tuple
     return merge(screened, continued, kept), compile_s, time.perf_counter() - t0
 
 
-def capped(options: PlanOptions, cap: int | None) -> PlanOptions:
-    """`options` with the top level capped at `cap` iterations (None: unchanged)."""
-    return options if cap is None else dataclasses.replace(options, max_iterations=cap)
+def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
+    """The traced top-level iteration cap of a solve: `cap`, or the options' own (None), never above it."""
+    limit = options.max_iterations if cap is None else min(cap, options.max_iterations)
+    return jnp.int32(limit)
 
 
 def kept_starts(objective: np.ndarray, keep: int) -> np.ndarray:
@@ -104,15 +108,17 @@ def merge(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> So
 
 
 def _joined_history(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> History:
-    # Entry 0 of a continued history re-evaluates the screening's last iterate: it is dropped.
-    k, first = screened.history.objective.shape
+    # Entry 0 of a continued history re-evaluates the screening's last iterate: it is dropped. The screening
+    # round's history has the full solve's length; only its first `iterations + 1` entries were written.
+    k = screened.history.objective.shape[0]
+    first = int(np.max(screened.iterations)) + 1
     length = first + continued.history.objective.shape[1] - 1
     joined = []
     for a, b in zip(screened.history, continued.history, strict=True):
         a, b = np.asarray(a), np.asarray(b)
         fill = 0 if np.issubdtype(a.dtype, np.integer) else np.nan
         rows = np.full((k, length), fill, dtype=a.dtype)
-        rows[:, :first] = a
+        rows[:, :first] = a[:, :first]
         for j, i in enumerate(kept):
             used = int(screened.iterations[i]) + 1
             rows[i, used:] = fill

@@ -111,15 +111,18 @@ def solve_core(
     x_pose0: jax.Array,
     x_motion0: jax.Array | None = None,
     motion_offset: jax.Array | None = None,
+    top_steps: jax.Array | None = None,
 ) -> SolveOutput:
     """Solve the trilevel problem from a grasp guess `x_top0` and keyframe guess `x_pose0` (pure, vmappable).
 
     Without `x_motion0` the keyframes are first solved for `x_top0` and joined by straight lines, plus
-    `motion_offset` `(n + 1, dof)` (multi-start perturbations of the trajectory guess).
+    `motion_offset` `(n + 1, dof)` (multi-start perturbations of the trajectory guess). `top_steps` (traced;
+    None: `options.max_iterations`) caps the top-level iterations.
     """
     if x_motion0 is None:
         x_motion0, x_pose0 = cold_lower_start(levels, options, arrays, weights, x_top0, x_pose0, motion_offset)
-    sol = levels.problem(options).solve(x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights))
+    problem = levels.problem(options)
+    sol = problem.solve(x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights), top_steps)
     return _output(levels, arrays, weights, sol)
 
 
@@ -139,17 +142,17 @@ def solve_group(
     x_top0: jax.Array,
     x_pose0: jax.Array,
     x_motion0: jax.Array,
+    top_steps: jax.Array | None = None,
 ) -> SolveOutput:
     """Solve a group of starts (leading axis) from their lower warm starts, by `options.batch_loop`:
     "flat" (`multilevel.solve_flat`, no start waits on another's inner loops) or "nested" (`vmap` of
-    `solve_core`). The same plans either way; only the time differs."""
+    `solve_core`). The same plans either way; only the time differs. `top_steps` as in `solve_core`."""
     if options.batch_loop == "nested":
-        one = functools.partial(solve_core, levels, options, arrays, weights)
+        one = functools.partial(solve_core, levels, options, arrays, weights, top_steps=top_steps)
         return jax.vmap(one)(x_top0, x_pose0, x_motion0)
     problem = levels.problem(options)
-    sol = solve_flat(
-        problem, x_top0, (x_motion0, x_pose0), (arrays, weights), tolerances(weights), options.system_quorum
-    )
+    params, tols = (arrays, weights), tolerances(weights)
+    sol = solve_flat(problem, x_top0, (x_motion0, x_pose0), params, tols, options.system_quorum, top_steps)
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
 
 
