@@ -79,9 +79,9 @@ def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> tuple
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
-    """The traced top-level iteration cap of a solve: `cap`, or the options' own (None), never above it."""
-    limit = options.max_iterations if cap is None else min(cap, options.max_iterations)
-    return jnp.int32(limit)
+    """The traced top-level iteration cap of a solve: `cap`, or the options' own (None). The solver itself stops
+    at the options' cap, which sizes its history, whichever is smaller."""
+    return jnp.int32(options.max_iterations if cap is None else cap)
 
 
 def kept_starts(objective: np.ndarray, keep: int) -> np.ndarray:
