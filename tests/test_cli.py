@@ -138,6 +138,7 @@ def test_console_script_error_has_no_traceback():
         ("batch_loop = 1", 'solver.batch_loop = 1: expected "flat" or "nested"'),
         ("system_quorum = 2", "solver.system_quorum = 2: expected a number from 0 to 1"),
         ("max_pose_step = 0", "solver.max_pose_step = 0: expected a positive number (rad)"),
+        ("max_grasp_step = -0.1", "solver.max_grasp_step = -0.1: expected a positive number (m)"),
     ],
 )
 def test_check_rejects_bad_solver_settings(capsys, tmp_path, solver, message):

@@ -357,6 +357,12 @@ def test_bounded_steps_shrink_only_long_blocks_and_leave_sensitivities_alone():
     dense = DenseHessian(max_step=bound).newton_system(separable_objective, None, x, (), uppers, None)[1]
     dense_free = DenseHessian().newton_system(separable_objective, None, x, (), uppers, None)[1]
     np.testing.assert_allclose(dense, dense_free * bound / np.max(np.abs(dense_free)), rtol=1e-12)
+    # With a scale per entry (mixed units), the entry of largest |d_i| * scale_i sets the shrink.
+    scale = (1.0, 1.0, 0.1, 1.0, 1.0, 0.1)
+    scaled = DenseHessian(max_step=bound, step_scale=scale)
+    d_scaled = scaled.newton_system(separable_objective, None, x, (), uppers, None)[1]
+    measured = np.max(np.abs(dense_free) * np.asarray(scale))
+    np.testing.assert_allclose(d_scaled, dense_free * min(1.0, bound / measured), rtol=1e-12)
     # The implicit tangent is the optimum's, whatever the steps that reached it.
     tangents = [
         h.implicit_tangent(separable_objective, None, x, (), uppers, None, du, None)

@@ -57,8 +57,9 @@ def clip_eigenvalues(h: jax.Array, rel: float, abs_: float) -> tuple[jax.Array, 
     return jnp.maximum(jnp.abs(lam), floor), vec
 
 
-def bounded_step(d: jax.Array, max_step: float) -> jax.Array:
-    """d scaled down (never up) so that its largest entry is at most `max_step` in magnitude.
+def bounded_step(d: jax.Array, max_step: float, scale: tuple[float, ...] | None = None) -> jax.Array:
+    """d scaled down (never up) so that its largest entry is at most `max_step` in magnitude (entry i measured
+    as |d_i| * scale[i] when `scale` is given: variables of mixed units).
 
     A positive scaling of a descent direction is still one, and near a minimum, where Newton steps are
     short, it changes nothing. Far from one it keeps a step inside the region where the local model holds:
@@ -67,7 +68,8 @@ def bounded_step(d: jax.Array, max_step: float) -> jax.Array:
     """
     if max_step == float("inf"):  # static: unbounded levels (the top one) trace no extra work
         return d
-    largest = jnp.max(jnp.abs(d), axis=-1, keepdims=True)
+    size = jnp.abs(d) if scale is None else jnp.abs(d) * jnp.asarray(scale, d.dtype)
+    largest = jnp.max(size, axis=-1, keepdims=True)
     return d * jnp.minimum(1.0, max_step / jnp.maximum(largest, jnp.finfo(d.dtype).tiny))
 
 
@@ -77,7 +79,8 @@ class DenseHessian:
 
     - `eig_rel`, `eig_abs`: eigenvalue floor of the approximate Hessian (regularisation where it is not
       positive definite).
-    - `max_step`: the largest entry a step may have (`bounded_step`; inf: Newton's own step).
+    - `max_step`: the largest entry a step may have (`bounded_step`; inf: Newton's own step), entry i measured
+      as |d_i| * `step_scale`[i] when `step_scale` is given.
     - `exact`: use the exact total Hessian instead (second derivatives through the re-solved lower levels,
       tensor terms included; `exact_system`), floored the same way: quadratic convergence near a minimum, at
       the price of second-order sensitivities of the levels below.
@@ -91,6 +94,7 @@ class DenseHessian:
     eig_rel: float = 1e-8
     eig_abs: float = 1e-9
     max_step: float = float("inf")
+    step_scale: tuple[float, ...] | None = None
     secant: bool = False
     exact: bool = False
 
@@ -142,7 +146,7 @@ class DenseHessian:
     def direction(self, hessian: jax.Array, g: jax.Array) -> jax.Array:
         """-H^-1 g with H's eigenvalues replaced by their floored magnitudes (a descent direction)."""
         lam, vec = clip_eigenvalues(hessian, self.eig_rel, self.eig_abs)
-        return bounded_step(-(vec @ ((vec.T @ g) / lam)), self.max_step)
+        return bounded_step(-(vec @ ((vec.T @ g) / lam)), self.max_step, self.step_scale)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""

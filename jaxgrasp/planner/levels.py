@@ -28,7 +28,7 @@ from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
 from .layout import Layout
-from .options import PlanOptions, Weights
+from .options import ANGLE_LENGTH, PlanOptions, Weights
 
 
 @dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity: it holds arrays
@@ -162,6 +162,11 @@ class PlannerLevels:
         x_motion, x_pose = lowers
         return sum(self.grasp_terms(x_top, x_motion, x_pose, params).values())
 
+    def top_step_scale(self) -> tuple[float, ...]:
+        """Metres per unit of each top-level variable: 1 for positions, `ANGLE_LENGTH` for angles."""
+        grasp = (1.0, 1.0, ANGLE_LENGTH) * self.layout.num_grasps
+        return grasp + (1.0, 1.0, 1.0, ANGLE_LENGTH, ANGLE_LENGTH, ANGLE_LENGTH) * self.layout.num_handovers
+
     def problem(self, options: PlanOptions) -> MultilevelProblem:
         return MultilevelProblem(
             (
@@ -180,7 +185,12 @@ class PlannerLevels:
                 ),
                 Level(
                     self.grasp_objective,
-                    DenseHessian(secant=options.secant, exact=options.exact_hessian),
+                    DenseHessian(
+                        max_step=options.max_grasp_step,
+                        step_scale=self.top_step_scale(),
+                        secant=options.secant,
+                        exact=options.exact_hessian,
+                    ),
                     NewtonOptions(
                         max_steps=options.max_iterations,
                         objective_rtol=options.objective_rtol,

@@ -14,6 +14,9 @@ from ..errors import SceneError
 MOTION_SOLVERS = ("banded", "dense")
 # How a group of starts solved together runs its Newton loops (planner.solve.solve_group).
 BATCH_LOOPS = ("flat", "nested")
+# m per rad: how far an angle of the top level counts in `max_grasp_step` (a 0.1 m lever arm, the scale at which
+# the IK term weighs rotation errors)
+ANGLE_LENGTH = 0.1
 
 
 @jax.tree_util.register_dataclass
@@ -59,6 +62,10 @@ class PlanOptions:
     # jump a wrist joint into its limit (docs/method.md, "Bounded keyframe steps").
     max_pose_step: float = 0.5
     max_motion_iterations: int = 40
+    # m: the largest change of a grasp or handover variable in one top-level Newton step, angles counted at
+    # ANGLE_LENGTH metres per rad. Far from a minimum a long step makes the line search re-solve the levels
+    # below from far away, for each halving.
+    max_grasp_step: float = 0.05
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
     exact_hessian: bool = False  # top level: the exact total Hessian (tensor terms included) instead
@@ -85,9 +92,10 @@ class PlanOptions:
                     expected = "a number from 0 to 1" if key == "system_quorum" else "a non-negative number"
                     raise SceneError(f"{where}.{key} = {value!r}: expected {expected}")
                 static[key] = float(value)
-            elif key == "max_pose_step":
+            elif key in ("max_pose_step", "max_grasp_step"):
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                    raise SceneError(f"{where}.{key} = {value!r}: expected a positive number (rad)")
+                    unit = "rad" if key == "max_pose_step" else "m"
+                    raise SceneError(f"{where}.{key} = {value!r}: expected a positive number ({unit})")
                 static[key] = float(value)
             elif key in ("motion_solver", "batch_loop"):
                 allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
