@@ -31,9 +31,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=32, help="n of the random tasks (bundled scenes keep theirs)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    scenes = [
-        pad_obstacles(s, MAX_OBSTACLES) if s.robot == "ur5" else s for s in load_suite(args.scenes, args.seed, args.steps)
-    ]
+    suite = load_suite(args.scenes, args.seed, args.steps)
+    scenes = [pad_obstacles(s, MAX_OBSTACLES) if s.robot == "ur5" else s for s in suite]
     summary = []
     for bound in args.bounds:
         rows = []

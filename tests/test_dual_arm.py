@@ -208,3 +208,19 @@ def test_smoothing_is_static_and_read_from_the_solver_table(name):
     # Part of the tree structure (a recompile), not a leaf: the barrier's form is chosen while tracing.
     assert len(jax.tree.leaves(options.weights)) == len(jax.tree.leaves(Weights()))
     assert jax.tree.structure(options.weights) != jax.tree.structure(Weights())
+
+
+def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
+    from jaxgrasp.planner.options import ANGLE_LENGTH
+
+    problem = handover
+    top = problem.levels.problem(problem.options).levels[-1].hessian
+    assert top.max_step == problem.options.max_grasp_step == 0.05
+    # One grasp per holding arm (x, y, theta), then the handover pose (position, rotation vector).
+    grasps = [1.0, 1.0, ANGLE_LENGTH] * problem.layout.num_grasps
+    assert list(top.step_scale) == grasps + [1.0, 1.0, 1.0] + [ANGLE_LENGTH] * 3
+    assert len(top.step_scale) == np.asarray(problem.x_top_init).shape[0]
+    # A step turning the handover pose by 1 rad and moving nothing else is cut to 0.5 rad.
+    d = np.zeros(len(top.step_scale))
+    d[-1] = 1.0
+    np.testing.assert_allclose(top.direction(np.eye(d.size), -d), 0.5 * d, rtol=1e-12)
