@@ -66,7 +66,7 @@ def bounded_step(d: jax.Array, max_step: float, scale: tuple[float, ...] | None 
     with eigenvalue magnitudes taken on negative curvature, a small |lambda| makes a long step that can jump
     to another basin (in inverse kinematics, a joint driven into its limit).
     """
-    if max_step == float("inf"):  # static: unbounded levels (the top one) trace no extra work
+    if max_step == float("inf"):  # static: unbounded levels trace no extra work
         return d
     size = jnp.abs(d) if scale is None else jnp.abs(d) * jnp.asarray(scale, d.dtype)
     largest = jnp.max(size, axis=-1, keepdims=True)
