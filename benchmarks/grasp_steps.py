@@ -3,7 +3,7 @@
 Every bound runs the same scenes one after the other in this process (one compile per bound: the UR5 scenes are
 padded to one layout). Per scene it prints the status, top-level iterations, objective, the Newton steps spent
 in the lower levels (every line-search trial's keyframe and trajectory re-solves, the work a long top step
-wastes), the solve time after compilation, and the first accepted step sizes; then a Markdown summary per bound.
+wastes), the solve time after compilation, and the first accepted step sizes; then a Markdown table, a row per bound.
 float64, CPU.
 
     .venv/bin/python benchmarks/grasp_steps.py --scenes random:20 ur5_pick_place ur5_blocked_center --bounds 1e9 0.05
