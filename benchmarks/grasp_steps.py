@@ -4,9 +4,12 @@ Every bound runs the same scenes one after the other in this process (one compil
 padded to one layout). Per scene it prints the status, top-level iterations, objective, the Newton steps spent
 in the lower levels (every line-search trial's keyframe and trajectory re-solves, the work a long top step
 wastes), the solve time after compilation, and the first accepted step sizes; then a Markdown table, a row per bound.
-float64, CPU.
+float64, CPU. A scene with `exact_hessian = true` (the YuMi flip, the truss with a handover) compiles a program
+so large that a second one in the same process can exhaust Linux's default `vm.max_map_count` (LLVM: "Cannot
+allocate memory"): there, give each bound its own process.
 
     .venv/bin/python benchmarks/grasp_steps.py --scenes random:20 ur5_pick_place ur5_blocked_center --bounds 1e9 0.05
+    .venv/bin/python benchmarks/grasp_steps.py --scenes yumi_pyramid --bundled-steps 12 --bounds 1e9 0.05
 """
 
 from __future__ import annotations
@@ -22,16 +25,23 @@ import numpy as np  # noqa: E402
 from jaxgrasp.bench import load_suite  # noqa: E402
 from jaxgrasp.bench.suite import MAX_OBSTACLES, pad_obstacles  # noqa: E402
 from jaxgrasp.planner import PlanningProblem, scene_options  # noqa: E402
+from jaxgrasp.scene import with_steps  # noqa: E402
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=["random:20", "ur5_pick_place", "ur5_blocked_center"])
     parser.add_argument("--bounds", type=float, nargs="+", default=[1e9, 0.05], help="max_grasp_step values (m)")
-    parser.add_argument("--steps", type=int, default=32, help="n of the random tasks (bundled scenes keep theirs)")
+    parser.add_argument("--steps", type=int, default=32, help="n of the random tasks")
+    parser.add_argument("--bundled-steps", type=int, help="rescale the other scenes' timelines to n (default: theirs)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    suite = load_suite(args.scenes, args.seed, args.steps)
+    suite = []
+    for spec in args.scenes:
+        scenes = load_suite([spec], args.seed, args.steps)
+        if args.bundled_steps and not spec.startswith("random:"):
+            scenes = [with_steps(s, args.bundled_steps) for s in scenes]
+        suite += scenes
     scenes = [pad_obstacles(s, MAX_OBSTACLES) if s.robot == "ur5" else s for s in suite]
     summary = []
     for bound in args.bounds:
