@@ -38,10 +38,10 @@ def main() -> None:
     args = parser.parse_args()
     suite = []
     for spec in args.scenes:
-        scenes = load_suite([spec], args.seed, args.steps)
+        loaded = load_suite([spec], args.seed, args.steps)
         if args.bundled_steps and not spec.startswith("random:"):
-            scenes = [with_steps(s, args.bundled_steps) for s in scenes]
-        suite += scenes
+            loaded = [with_steps(s, args.bundled_steps) for s in loaded]
+        suite += loaded
     scenes = [pad_obstacles(s, MAX_OBSTACLES) if s.robot == "ur5" else s for s in suite]
     summary = []
     for bound in args.bounds:

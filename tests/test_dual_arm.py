@@ -13,6 +13,7 @@ from jaxgrasp import PlanningProblem
 from jaxgrasp.objectives import joint_limits, penetration_penalty
 from jaxgrasp.planner import terms
 from jaxgrasp.planner.layout import CARRIED, HANDOVER
+from jaxgrasp.planner.options import ANGLE_LENGTH
 from jaxgrasp.robots.kinematics import tcp_and_spheres
 from jaxgrasp.scene import scene_from_dict
 from jaxgrasp.scene.grasp import grasp_pose
@@ -211,8 +212,6 @@ def test_smoothing_is_static_and_read_from_the_solver_table(name):
 
 
 def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
-    from jaxgrasp.planner.options import ANGLE_LENGTH
-
     problem = handover
     top = problem.levels.problem(problem.options).levels[-1].hessian
     assert top.max_step == problem.options.max_grasp_step == 0.05
