@@ -17,8 +17,9 @@ import jax
 import numpy as np
 import pytest
 
-from jaxgrasp.bench import load_suite, random_task, runner
+from jaxgrasp.bench import load_suite, random_task, records, runner
 from jaxgrasp.bench.suite import MAX_ITERATIONS, MAX_OBSTACLES, REACH, SCENES, pad_obstacles
+from jaxgrasp.bench.summary import batch_rows, totals
 from jaxgrasp.cli import main
 from jaxgrasp.planner import PlanningProblem, Weights
 from jaxgrasp.planner.precision import reachable_tolerances
@@ -119,6 +120,26 @@ def test_resume_skips_complete_batches(args, unsharded, monkeypatch):
     monkeypatch.setenv("JAXGRASP_CACHE_DIR", "")
     assert main([*args, "--out", str(unsharded), "--resume"]) == 0
     assert calls == [] and len(_lines(unsharded)) == 2 * K
+
+
+def test_a_screened_batch_gives_best_of_k_for_its_own_k_only():
+    def batch(scene, k, screen, successes):
+        base = dict(scene=scene, K=k, screen=screen, wall_s=1.0, time_per_start_s=1.0 / k, compile_s=0.0)
+        return [dict(base, start=i, objective=float(i + 1), success=i in successes) for i in range(k)]
+
+    # Start 0 was screened out (a failure), start 2 kept and solved: what 1 start would give is unknown here.
+    one, screened, full = batch_rows(batch("s", 1, "3:2", {}) + batch("s", 4, "3:2", {2}) + batch("t", 4, None, {2}))
+    assert (screened["best_of_1"], screened["best_of_4"], screened["solved_within"]) == (None, 3.0, {4: True})
+    assert (full["best_of_1"], full["best_of_4"], full["solved_within"]) == (None, 3.0, {1: False, 4: True})
+    assert one["solved_within"] == {1: False}  # K <= keep: solved in full
+    best_of = totals([one, screened])["best_of_k"]
+    assert best_of[1]["scenes_solved"] == 0.0 and best_of[4]["median_best_objective"] == 3.0
+
+
+def test_a_batch_is_identified_by_its_batch_loop_and_screening():
+    line = dict(scene="s", K=4, batch_loop="nested", screen=None)
+    keys = {records.batch_key(dict(line, **change)) for change in ({}, {"batch_loop": "flat"}, {"screen": "3:2"})}
+    assert len(keys) == 3
 
 
 def test_existing_results_without_resume_is_an_error(args, unsharded, capsys):

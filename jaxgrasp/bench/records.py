@@ -13,7 +13,17 @@ import math
 import os
 from pathlib import Path
 
-SETTINGS = ("steps", "dtype", "seed", "max_iterations", "platform", "line_search_trials", "motion_solver", "screen")
+SETTINGS = (
+    "steps",
+    "dtype",
+    "seed",
+    "max_iterations",
+    "platform",
+    "line_search_trials",
+    "motion_solver",
+    "batch_loop",
+    "screen",
+)
 
 
 def batch_key(line: dict) -> tuple:

@@ -3,7 +3,9 @@
 A start succeeds when it converged with IK within 1 mm / 1 degree and no penetration. The best objective of a
 set of starts is the lowest among its successful ones (None if none succeeded): what a multi-start planner
 that keeps its best feasible plan returns. Best-of-k uses the first k starts of a batch (start 0 is the
-default guess, the others seeded perturbations), so it shows what k starts would have bought.
+default guess, the others seeded perturbations), so it shows what k starts would have bought. A screened batch
+(`--screen`) solved only the starts it kept, so its first k starts say nothing about a k-start run: it gives
+best-of-k for its own K only.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import csv
 import json
 import statistics
 from pathlib import Path
+
+from ..planner.screening import Screening
 
 PREFIXES = (1, 4, 16, 64, 256)
 CSV_COLUMNS = (
@@ -40,6 +44,9 @@ def batch_rows(lines: list[dict]) -> list[dict]:
     for (scene, k), group in batches.items():
         group = sorted(group, key=lambda line: line["start"])
         objectives = [line["objective"] for line in group if line["objective"] is not None]
+        screen = group[0].get("screen")
+        screened = screen is not None and k > Screening.parse(screen).keep  # else every start solved in full
+        measured = [p for p in PREFIXES if p == k or (p < k and not screened)]
         rows.append(
             dict(
                 scene=scene,
@@ -50,15 +57,16 @@ def batch_rows(lines: list[dict]) -> list[dict]:
                 wall_s=group[0]["wall_s"],
                 time_per_start_s=group[0]["time_per_start_s"],
                 compile_s=group[0]["compile_s"],
-                **{f"best_of_{p}": _best(group[:p]) if p <= k else None for p in PREFIXES},
-                solved_within={p: any(line["success"] for line in group[:p]) for p in PREFIXES if p <= k},
+                **{f"best_of_{p}": _best(group[:p]) if p in measured else None for p in PREFIXES},
+                solved_within={p: any(line["success"] for line in group[:p]) for p in measured},
             )
         )
     return rows
 
 
 def totals(rows: list[dict]) -> dict:
-    """Over all scenes: success rate, solved scenes and timings per K; best-of-k from each scene's largest K."""
+    """Over all scenes: success rate, solved scenes and timings per K; best-of-k from each scene's largest batch
+    that measured it."""
     by_k = {}
     for k in sorted({r["K"] for r in rows}):
         group = [r for r in rows if r["K"] == k]
@@ -75,13 +83,13 @@ def totals(rows: list[dict]) -> dict:
             median_time_per_start_s=statistics.median(r["time_per_start_s"] for r in group),
             compile_s=sum(r["compile_s"] for r in group),  # scenes of one layout share one compilation
         )
-    largest = {}
-    for r in rows:
-        if r["K"] > largest.get(r["scene"], {"K": 0})["K"]:
-            largest[r["scene"]] = r
     best_of = {}
     for p in PREFIXES:
-        group = [r for r in largest.values() if p <= r["K"]]
+        largest = {}
+        for r in rows:
+            if p in r["solved_within"] and r["K"] > largest.get(r["scene"], {"K": 0})["K"]:
+                largest[r["scene"]] = r
+        group = list(largest.values())
         if group:
             solved = [r[f"best_of_{p}"] for r in group if r[f"best_of_{p}"] is not None]
             best_of[p] = dict(
@@ -119,7 +127,7 @@ def report(summary: dict) -> str:
             f"{t['median_wall_s']:>9.3f} {t['median_time_per_start_s']:>9.4f} {t['compile_s']:>9.1f}  "
             f"{t['slowest_scene']} {t['max_wall_s']:.3f} s"
         )
-    out.append("best of the first k starts (each scene's largest K):")
+    out.append("best of the first k starts (each scene's largest batch of k or more; a screened one for its own K):")
     out.append(f"{'k':>6} {'scenes':>6} {'solved':>7} {'median best objective':>22}")
     for k, t in best_of.items():
         best = "-" if t["median_best_objective"] is None else f"{t['median_best_objective']:.6g}"
