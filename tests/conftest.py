@@ -12,15 +12,16 @@ os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llv
 # The CLI turns on a persistent compilation cache in the user's home; tests that call it in-process must not
 # (it would also apply to every later compilation of the test session).
 os.environ.setdefault("JAXGRASP_CACHE_DIR", "")
+# scripts/run_tests.py gives its test processes one compilation cache, so that a solve compiled by one file (e.g.
+# the planner tests' UR5 layout) is loaded by the next. A size limit makes JAX lock the cache (with `filelock`)
+# while it reads or writes an entry: two processes run at once and may compile the same program. The limit is
+# set in the environment, so that the notebooks' kernel (tests/test_notebooks.py) locks it too.
+if os.environ.get("JAXGRASP_TEST_XLA_CACHE"):
+    os.environ["JAX_COMPILATION_CACHE_MAX_SIZE"] = str(16 * 2**30)
 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-
-# scripts/run_tests.py gives its test processes one compilation cache, so that a solve compiled by one file (e.g.
-# the planner tests' UR5 layout) is loaded by the next. A size limit makes JAX lock the cache (with `filelock`)
-# while it reads or writes an entry: two processes run at once and may compile the same program.
 if os.environ.get("JAXGRASP_TEST_XLA_CACHE"):
     jax.config.update("jax_compilation_cache_dir", os.environ["JAXGRASP_TEST_XLA_CACHE"])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    jax.config.update("jax_compilation_cache_max_size", 16 * 2**30)

@@ -2,7 +2,9 @@
 iterations, two obstacle positions. They run one after another in one kernel (its namespace reset before each)
 with the XLA flags of conftest.py: the planner's solve is traced and compiled once for all four, which in
 fresh kernels took 785 s against 435 s here on the shared 2-core machine (a persistent compilation cache
-shared by fresh kernels still re-traces the solve in each). The cache is set too, in a temporary folder."""
+shared by fresh kernels still re-traces the solve in each). The kernel uses the suite's compilation cache
+(scripts/run_tests.py) where there is one, else a temporary folder: the penalty method's program at the
+blocked-centre layout is the one tests/test_baselines.py compiles, so whichever file runs second loads it."""
 
 import importlib.util
 import os
@@ -20,19 +22,21 @@ SMALL = dict(STEPS=12, MAX_ITERATIONS=3)  # one layout and one iteration cap: th
 NOTEBOOKS = {
     "fig5_fixed_vs_optimized.ipynb": (dict(SCENE=UR5), ["fig5_velocity.png", "fig5_clearance.png"]),
     "fig6_convergence.ipynb": (dict(SCENES={"blocked centre": UR5}), ["fig6_convergence.png"]),
-    "penalty_comparison.ipynb": (dict(SCENE=UR5, PENALTY_ITERATIONS=3), ["penalty_comparison.png"]),
+    # The iteration cap is static: 8, as in tests/test_baselines.py, shares that file's compiled program.
+    "penalty_comparison.ipynb": (dict(SCENE=UR5, PENALTY_ITERATIONS=8), ["penalty_comparison.png"]),
     "fig4_moving_obstacle.ipynb": (dict(SCENE=UR5, POSITIONS=2), ["fig4_moving_obstacle.png"]),
 }
 
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
-    return tmp_path_factory.mktemp("xla-cache")
+    return os.environ.get("JAXGRASP_TEST_XLA_CACHE") or tmp_path_factory.mktemp("xla-cache")
 
 
 @pytest.fixture(scope="module")
 def kernel():
-    with run_all.shared_kernel({**os.environ, "XLA_FLAGS": os.environ["XLA_FLAGS"]}) as manager:  # conftest's
+    # conftest's environment: its XLA flags, and the cache size limit that makes JAX lock a shared cache.
+    with run_all.shared_kernel(dict(os.environ)) as manager:
         yield manager
 
 
