@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from .errors import JaxgraspError
@@ -29,11 +30,11 @@ def _info(args) -> int:
 
 
 def _check(args) -> int:
-    from .planner import PlanOptions
+    from .planner import solver_options
     from .scene import load_scene
 
     scene = load_scene(args.scene)
-    PlanOptions.from_dict(scene.solver)
+    solver_options(scene)
     print(
         f"scene {scene.name!r}: robot {scene.robot}, n = {scene.steps} steps, {len(scene.blocks)} block(s), "
         f"{len(scene.obstacles)} obstacle(s) ({len(scene.obstacle_spheres())} spheres), "
@@ -49,6 +50,36 @@ def _check(args) -> int:
     return 0
 
 
+def _check_ranges(*checks: tuple[str, int | None, int, int | None]) -> None:
+    """(option, value, least, most) for each integer option; None values are not given."""
+    for name, value, least, most in checks:
+        if value is not None and not least <= value <= (most if most is not None else value):
+            expected = f"integers >= {least}" if most is None else f"integers from {least} to {most}"
+            raise JaxgraspError(f"{name} {value}: expected {expected}")
+
+
+def _output_folder(path: str) -> Path:
+    """`--out` as a folder that can be written, checked before any work (nothing is created yet)."""
+    out = Path(path)
+    existing = out
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise JaxgraspError(f"--out {path}: {existing} is a file, not a folder; pass a folder path")
+    try:  # a real probe: os.access says yes for root, also where the file system refuses (/proc)
+        os.rmdir(tempfile.mkdtemp(prefix=".jaxgrasp-probe-", dir=existing))
+    except OSError as err:
+        raise JaxgraspError(f"--out {path}: cannot write in {existing} ({err.strerror}); pass another folder") from None
+    return out
+
+
+def _make_folder(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise JaxgraspError(f"--out {out}: cannot create the folder ({err.strerror}); pass another folder") from None
+
+
 def _screening(text: str | None):
     """`--screen ITERATIONS:KEEP` as a `Screening` (None: every start solved in full)."""
     from .planner.screening import Screening
@@ -62,24 +93,27 @@ def _screening(text: str | None):
 def _plan(args) -> int:
     import dataclasses
 
+    from .planner.options import MAX_ITERATIONS
+
+    _check_ranges(("--starts", args.starts, 1, None), ("--max-iterations", args.max_iterations, 1, MAX_ITERATIONS))
     screen = _screening(args.screen)
+    out = _output_folder(args.out)
     import jax
 
     if args.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
-    from .planner import PlanningProblem, PlanOptions
-    from .scene import load_scene
+    from .planner import PlanningProblem, solver_options
+    from .scene import load_scene, with_steps
 
     scene = load_scene(args.scene)
     if args.steps is not None:
-        scene = _with_steps(scene, args.steps)
-    options = PlanOptions.from_dict(scene.solver)
+        scene = with_steps(scene, args.steps, "--steps")
+    options = solver_options(scene)
     if args.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=args.max_iterations)
     _compilation_cache(jax, options.exact_hessian)
     if options.exact_hessian:
         _warn_memory_maps(jax)
-    out = Path(args.out)
     problem = PlanningProblem(scene, options)
     print(
         f"planning {scene.name}: {problem.layout.num_top} grasp variables, {problem.layout.pose_size} keyframe "
@@ -108,7 +142,7 @@ def _plan(args) -> int:
             f"  handover task {h['task']} ({h['block']} to {h['to_arm']} at step {h['step']}): position "
             f"[{p[0]:+.3f}, {p[1]:+.3f}, {p[2]:+.3f}] quat [{q[0]:+.3f}, {q[1]:+.3f}, {q[2]:+.3f}, {q[3]:+.3f}]"
         )
-    out.mkdir(parents=True, exist_ok=True)
+    _make_folder(out)
     from .viz.outputs import write_plan_outputs
 
     for path in write_plan_outputs(result, scene, out, render=not args.no_render):
@@ -117,13 +151,14 @@ def _plan(args) -> int:
 
 
 def _render(args) -> int:
+    out = _output_folder(args.out)
     import jax
     import numpy as np
 
     jax.config.update("jax_enable_x64", True)  # plan.json holds float64 numbers
-    from .errors import PlanFileError
+    from .errors import PlanFileError, SceneError
     from .planner import PlanningProblem, PlanResult
-    from .scene import load_scene
+    from .scene import load_scene, with_steps
 
     scene = load_scene(args.scene)
     plan = PlanResult.load_json(args.plan)
@@ -132,9 +167,16 @@ def _render(args) -> int:
             f"{args.plan} is a plan of scene {plan.scene!r} ({plan.robot}), but {args.scene} is scene "
             f"{scene.name!r} ({scene.robot}); pass the scene file the plan was made from"
         )
+    changed = "the scene file has changed since the plan was made, or it is another scene's plan"
     steps = len(plan.trajectory) - 1
     if steps != scene.steps:  # planned with --steps: the same rescaled timeline
-        scene = _with_steps(scene, steps)
+        try:
+            scene = with_steps(scene, steps)
+        except SceneError:
+            raise PlanFileError(
+                f"{args.plan}: its trajectory has n = {steps} steps, which {args.scene} cannot be "
+                f"rescaled to; {changed}"
+            ) from None
     problem = PlanningProblem(scene)
     expected = dict(
         trajectory=(steps + 1, problem.robot.dof), x_top=(problem.layout.num_top,), x_pose=(problem.layout.pose_size,)
@@ -142,15 +184,18 @@ def _render(args) -> int:
     for name, shape in expected.items():
         if getattr(plan, name).shape != shape:
             raise PlanFileError(
-                f"{args.plan}: {name} has shape {getattr(plan, name).shape}, the scene needs {shape}; "
-                "the scene file has changed since the plan was made, or it is another scene's plan"
+                f"{args.plan}: {name} has shape {getattr(plan, name).shape}, the scene needs {shape}; {changed}"
             )
+    plan_steps = sorted(k["step"] for k in plan.keyframes)
+    scene_steps = sorted(k.step for k in problem.layout.keyframes)
+    if plan_steps != scene_steps or tuple(plan.joint_names) != problem.robot.joint_names:
+        what = "keyframe steps" if plan_steps != scene_steps else "joint names"
+        raise PlanFileError(f"{args.plan}: its {what} differ from the scene's; {changed}")
     if not np.all(np.isfinite(plan.trajectory)):
         raise PlanFileError(
             f"{args.plan}: the trajectory has non-finite entries (status {plan.status}); nothing to show"
         )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    _make_folder(out)
     from .viz.outputs import write_plan_pictures
 
     for path in write_plan_pictures(plan, scene, out, problem=problem):
@@ -194,15 +239,6 @@ def _warn_memory_maps(jax, needed: int = 262144, setting: str = "/proc/sys/vm/ma
         )
 
 
-def _with_steps(scene, steps: int):
-    from .errors import SceneError
-    from .scene import with_steps
-
-    if steps < 4:
-        raise SceneError(f"--steps {steps}: expected an integer >= 4")
-    return with_steps(scene, steps)
-
-
 def _host_devices(jax, requested: int | None) -> None:
     """As many CPU devices as `requested`, by default one per core (unless XLA_FLAGS sets a count).
 
@@ -224,18 +260,21 @@ def _host_devices(jax, requested: int | None) -> None:
 
 
 def _bench(args) -> int:
-    for name, value, least in (
-        ("--starts", min(args.starts), 1),
-        ("--repeats", args.repeats, 1),
-        ("--max-iterations", args.max_iterations, 1),
-        ("--steps", args.steps, 4),
-        ("--chunk", args.chunk, 0),
-        ("--line-search-trials", args.line_search_trials, 1),
-        ("--host-devices", args.host_devices, 1),
-    ):
-        if value is not None and value < least:
-            raise JaxgraspError(f"{name} {value}: expected integers >= {least}")
+    from .planner.options import MAX_ITERATIONS, MAX_LINE_SEARCH_TRIALS
+    from .scene.timeline import MAX_STEPS
+
+    _check_ranges(
+        ("--starts", min(args.starts), 1, None),
+        ("--repeats", args.repeats, 1, None),
+        ("--max-iterations", args.max_iterations, 1, MAX_ITERATIONS),
+        ("--steps", args.steps, 4, MAX_STEPS),
+        ("--seed", args.seed, 0, None),
+        ("--chunk", args.chunk, 0, None),
+        ("--line-search-trials", args.line_search_trials, 1, MAX_LINE_SEARCH_TRIALS),
+        ("--host-devices", args.host_devices, 1, None),
+    )
     screen = _screening(args.screen)
+    out = _output_folder(args.out)
     import jax
 
     # Before anything touches a JAX backend (loading a robot does): the CPU devices, the platform, the precision.
@@ -255,12 +294,13 @@ def _bench(args) -> int:
     from .bench import BenchSettings, load_suite, run_bench
     from .bench.suite import DEFAULT_SPECS
     from .bench.summary import report
-    from .planner import PlanOptions
+    from .planner import solver_options
+    from .scene import with_steps
 
     scenes = load_suite(args.scenes or list(DEFAULT_SPECS), args.seed, args.steps)
     if args.steps is not None:
-        scenes = [_with_steps(s, args.steps) for s in scenes]
-    _compilation_cache(jax, any(PlanOptions.from_dict(s.solver).exact_hessian for s in scenes))
+        scenes = [with_steps(s, args.steps, "--steps") for s in scenes]
+    _compilation_cache(jax, any(solver_options(s).exact_hessian for s in scenes))
     settings = BenchSettings(
         starts=tuple(dict.fromkeys(args.starts)),
         seed=args.seed,
@@ -274,7 +314,6 @@ def _bench(args) -> int:
         batch_loop=args.batch_loop,
         screen=screen,
     )
-    out = Path(args.out)
     summary = run_bench(scenes, settings, out, log=print)
     print(report(summary))
     print(f"wrote {out / 'results.jsonl'}, {out / 'summary.csv'}, {out / 'summary.json'}")

@@ -133,19 +133,20 @@ def test_console_script_error_has_no_traceback():
 @pytest.mark.parametrize(
     "solver, message",
     [
-        ("line_search_trials = 0", "solver.line_search_trials = 0: expected an integer >= 1"),
-        ('motion_solver = "sparse"', 'solver.motion_solver = \'sparse\': expected "banded" or "dense"'),
+        ("line_search_trials = 0", "solver.line_search_trials = 0: expected an integer from 1 to 64"),
+        ('motion_solver = "sparse"', 'solver.motion_solver = "sparse": expected "banded" or "dense"'),
         ("batch_loop = 1", 'solver.batch_loop = 1: expected "flat" or "nested"'),
         ("system_quorum = 2", "solver.system_quorum = 2: expected a number from 0 to 1"),
         ("max_pose_step = 0", "solver.max_pose_step = 0: expected a positive number (rad)"),
         ("max_grasp_step = -0.1", "solver.max_grasp_step = -0.1: expected a positive number (m)"),
+        ("max_iterations = 100000", "solver.max_iterations = 100000: expected an integer from 0 to 10000"),
     ],
 )
 def test_check_rejects_bad_solver_settings(capsys, tmp_path, solver, message):
     path = tmp_path / "tiny.toml"
     path.write_text(SCENE.format(steps=8, solver=f"[solver]\n{solver}\n"))
     assert main(["check", str(path)]) == 2
-    assert message in _error_line(capsys)
+    assert f"jaxgrasp: error: {path}: {message}" in _error_line(capsys)
 
 
 @pytest.mark.parametrize("limit, warned", [(65530, True), (262144, False)])
@@ -171,7 +172,10 @@ def _saved_plan(tmp_path, **fields) -> Path:
         solver_status="converged",
         grasps=[dict(task=0, block="b1", arm="arm", x=0.0, y=0.0, theta=0.0, inside=True)],
         handovers=[],
-        keyframes=[dict(arm="arm", step=0, kind="pick", task=0, q=[0.0] * 6)],
+        keyframes=[
+            dict(arm="arm", step=0, kind="pick", task=0, q=[0.0] * 6),
+            dict(arm="arm", step=8, kind="place", task=0, q=[0.0] * 6),
+        ],
         joint_names=list(UR5_JOINTS),
         arm_joints=dict(arm=list(range(6))),
         trajectory=[[0.0] * 6] * 9,
@@ -202,8 +206,29 @@ def _saved_plan(tmp_path, **fields) -> Path:
         (dict(trajectory=[[0.0, "a"]]), "field 'trajectory' is not a numeric array"),
         (dict(keyframes=[dict(arm="arm")]), "malformed history, keyframes, handovers or starts (KeyError: 'q')"),
         (dict(scene="other"), "is a plan of scene 'other' (ur5), but"),
-        (dict(trajectory=[[0.0] * 5] * 9), "trajectory has shape (9, 5), the scene needs (9, 6)"),
+        (dict(trajectory=[[0.0] * 5] * 9), "trajectory has shape (9, 5), not (n + 1, 6) for the 6 joint names"),
+        (
+            dict(trajectory=[[0.0] * 5] * 9, joint_names=list(UR5_JOINTS[:5])),
+            "trajectory has shape (9, 5), the scene needs (9, 6)",
+        ),
         (dict(trajectory=[[None] * 6] * 9), "non-finite"),
+        (dict(history=dict(objective=[1.0])), "history.grad_norm is missing or not a list of numbers"),
+        (
+            dict(history=dict(objective=[1.0, 0.5], grad_norm=[1.0], step_size=[1.0], inner_iterations=[1])),
+            "history fields objective, grad_norm, step_size, inner_iterations must be non-empty lists of one length",
+        ),
+        (dict(joint_names=5), "joint_names is not a non-empty list of joint names"),
+        (dict(joint_names=["j1"]), "trajectory has shape (9, 6), not (n + 1, 1) for the 1 joint names"),
+        (
+            dict(keyframes=[dict(arm="arm", step=999, q=[0.0] * 6)]),
+            "keyframes[0].step = 999 is not a step of the 9-row trajectory",
+        ),
+        (dict(keyframes=[dict(arm="arm", step="0", q=[0.0] * 6)]), "keyframes[0].step = '0' is not a step"),
+        (dict(keyframes=[dict(arm="arm", step=3, q=[0.0] * 6)]), "its keyframe steps differ from the scene's"),
+        (
+            dict(trajectory=[[0.0] * 6] * 3, keyframes=[dict(arm="arm", step=2, q=[0.0] * 6)]),
+            "its trajectory has n = 2 steps, which",
+        ),
     ],
 )
 def test_render_rejects_a_plan_that_is_not_one_of_the_scene(capsys, tmp_path, plan, message):
@@ -242,3 +267,67 @@ def test_plan_rejects_a_bad_screening_before_planning(capsys, tmp_path):
         "jaxgrasp: error: --screen '2-1': expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)"
     )
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["plan", str(SCENES[0]), "--starts", "0"],
+        ["plan", str(SCENES[0]), "--starts", "-1"],
+        ["plan", str(SCENES[0]), "--max-iterations", "-5"],
+        ["plan", str(SCENES[0]), "--max-iterations", "100000"],
+        ["bench", "--scenes", "random:1", "--seed", "-1"],
+    ],
+    ids=lambda c: " ".join(c[-2:]),
+)
+def test_out_of_range_options_are_refused_before_any_work(capsys, tmp_path, command):
+    out = tmp_path / "out"
+    assert main([*command, "--out", str(out)]) == 2
+    option, value = command[-2:]
+    assert _error_line(capsys).startswith(f"jaxgrasp: error: {option} {value}: expected integers ")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["plan", "render", "bench"])
+def test_an_out_that_is_a_file_is_refused_before_any_work(capsys, tmp_path, command):
+    blocker = tmp_path / "taken"
+    blocker.write_text("")
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(SCENE.format(steps=8, solver=""))
+    args = {"plan": ["plan", str(scene)], "render": ["render", str(scene), str(_saved_plan(tmp_path))]}
+    for out in (blocker, blocker / "sub"):
+        assert main([*args.get(command, ["bench", "--scenes", "random:1"]), "--out", str(out)]) == 2
+        assert (
+            _error_line(capsys)
+            == f"jaxgrasp: error: --out {out}: {blocker} is a file, not a folder; pass a folder path"
+        )
+    assert blocker.read_text() == ""
+
+
+def test_steps_that_break_the_timeline_are_blamed_on_steps(capsys, tmp_path):
+    pyramid = next(p for p in SCENES if p.stem == "yumi_pyramid")
+    assert main(["plan", str(pyramid), "--steps", "5", "--out", str(tmp_path / "out")]) == 2
+    line = _error_line(capsys)
+    assert line.startswith("jaxgrasp: error: --steps 5: the timeline rescaled from the scene's n = ")
+    assert line.endswith("; use more steps")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ('{"a": 1}\n', "line 1 is not a result of jaxgrasp bench"),
+        ("[1, 2]\n", "line 1 is not a result of jaxgrasp bench"),
+        (None, "results.jsonl is a folder, where the results file goes"),
+    ],
+)
+def test_bench_resume_refuses_a_results_file_it_did_not_write(capsys, tmp_path, content, message):
+    results = tmp_path / "results.jsonl"
+    if content is None:
+        results.mkdir()
+    else:
+        results.write_text(content)
+    command = ["bench", "--scenes", "random:1", "--starts", "1", "--steps", "8", "--out", str(tmp_path), "--resume"]
+    assert main(command) == 2
+    assert message in _error_line(capsys)
+    assert content is None or results.read_text() == content  # left as it was

@@ -290,8 +290,27 @@ def test_bad_names_and_paths_raise_robot_error(tmp_path, arg, message):
 def test_broken_mjcf_raises_robot_error(tmp_path):
     path = tmp_path / "broken.xml"
     path.write_text("<mujoco><worldbody><body></mujoco>")
-    with pytest.raises(RobotError, match="not a valid MJCF model"):
+    with pytest.raises(RobotError, match="not a valid MJCF model") as error:
         load_robot(path)
+    assert "\n" not in str(error.value)  # MuJoCo's compiler message spans lines; the CLI prints one
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_reach_bounds_the_tcp_distance_over_random_configurations(name):
+    robot = load_robot(name)
+    model = mujoco.MjModel.from_xml_path(str(robot_xml_path(name)))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    for arm in robot.arms:
+        distances = []
+        for _ in range(300):
+            data.qpos[:] = np.asarray(robot.qpos_home)
+            q = rng.uniform(np.asarray(robot.q_min)[list(arm.q_indices)], np.asarray(robot.q_max)[list(arm.q_indices)])
+            data.qpos[list(arm.qpos_indices)] = q
+            mujoco.mj_kinematics(model, data)
+            distances.append(np.linalg.norm(data.site_xpos[arm.tcp_site] - np.asarray(arm.base)))
+        assert max(distances) <= arm.reach + 1e-9
+        assert max(distances) > 0.6 * arm.reach  # a bound, but not a vacuous one
 
 
 _URDF = """<robot name="toy">

@@ -132,6 +132,22 @@ def test_check_arms_rejects_unknown_arm(tmp_path, arm, message):
     assert message in str(error.value)
 
 
+def test_a_target_out_of_reach_is_refused_with_its_distance(tmp_path):
+    _load_robot()
+    path = _write(tmp_path, BASE.replace("place_position = [0.45, 0.25, 0.0115]", "place_position = [450, 250, 11.5]"))
+    with pytest.raises(SceneError) as error:
+        load_scene(path)
+    assert str(error.value).startswith(
+        f"{path}: tasks[0].place_position = [450.0, 250.0, 11.5]: expected a position within reach of arm 'arm' "
+        "(for tasks[0]): it is 515 m from the arm's first joint"
+    )
+
+
+def test_a_quaternion_too_large_for_its_norm_is_normalised(tmp_path):
+    path = _write(tmp_path, BASE.replace("rpy = [1.5707963268, 0.0, 0.0]", "quat = [1e308, 1e308, 0, 0]", 1))
+    np.testing.assert_allclose(load_scene(path, check_robot=False).blocks[0].quat, [0.5**0.5, 0.5**0.5, 0, 0])
+
+
 def test_round_trip_of_values(tmp_path):
     (tmp_path / "arm.urdf").write_text("<robot/>")
     text = """\
@@ -235,8 +251,16 @@ BAD_FILES = [
     ('robot = "ur5"\n', "", "robot is missing"),
     ("radius = 0.05", 'radius = "big"', 'obstacles[0].radius = "big": expected a positive number'),
     ("height = 0.0", "height = true", "table.height = true: expected a finite number"),
-    ("steps = 32", "steps = 32.0", "steps = 32.0: expected an integer number of steps >= 4"),
-    ("steps = 32", "steps = 3", "steps = 3: expected an integer number of steps >= 4"),
+    ("steps = 32", "steps = 32.0", "steps = 32.0: expected an integer number of steps from 4 to 1000"),
+    ("steps = 32", "steps = 3", "steps = 3: expected an integer number of steps from 4 to 1000"),
+    ("steps = 32", "steps = 100000", "steps = 100000: expected an integer number of steps from 4 to 1000"),
+    (
+        'type = "sphere"\ncenter = [0.4, 0.0, 0.2]\nradius = 0.05',
+        'type = "box"\ncenter = [0.4, 0.0, 0.2]\nsize = [0.1, 0.1, 0.1]\nmax_radius = 1e-9',
+        "obstacles[0]: covering a box of size [0.1, 0.1, 0.1] m with spheres of radius at most 1e-09 m needs more "
+        "than 10000 spheres; set a larger max_radius (m)",
+    ),
+    ('robot = "ur5"', 'robot = "a\\u0000b.xml"', 'robot = "a\\u0000b.xml": expected a valid path to a robot file'),
     ("pick_step = 0", "pick_step = 0.5", "tasks[0].pick_step = 0.5: expected an integer step"),
     ("position = [0.45, -0.25, 0.0115]", "position = [0.45, -0.25]", "blocks[0].position = "),
     ("center = [0.4, 0.0, 0.2]", "center = [nan, 0.0, 0.2]", "obstacles[0].center[0] = nan"),

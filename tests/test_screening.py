@@ -65,8 +65,8 @@ def test_kept_starts_join_both_rounds_the_others_are_screened_out():
     [
         ("3", "--screen '3': expected ITERATIONS:KEEP"),
         ("a:2", "--screen 'a:2': expected ITERATIONS:KEEP"),
-        ("0:2", "screening iterations = 0: expected an integer >= 1"),
-        ("3:0", "screening keep = 0: expected an integer >= 1"),
+        ("0:2", "--screen '0:2': screening iterations = 0: expected an integer >= 1"),
+        ("3:0", "--screen '3:0': screening keep = 0: expected an integer >= 1"),
     ],
 )
 def test_bad_screening_is_one_clear_error(text, message):

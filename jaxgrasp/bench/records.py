@@ -13,6 +13,8 @@ import math
 import os
 from pathlib import Path
 
+from ..errors import JaxgraspError
+
 SETTINGS = (
     "steps",
     "dtype",
@@ -37,11 +39,23 @@ def complete_lines(path: Path) -> tuple[list[dict], bool]:
         return [], False
     lines, dropped = [], False
     with path.open() as f:
-        for text in f:
+        for number, text in enumerate(f, 1):
             try:
-                lines.append(json.loads(text))
+                line = json.loads(text)
             except json.JSONDecodeError:  # a line cut short by a kill
                 dropped = True
+                continue
+            if (
+                not isinstance(line, dict)
+                or "scene" not in line
+                or not all(isinstance(line.get(key), int) for key in ("K", "start"))
+            ):
+                # Someone else's file: resuming would rewrite it without this line.
+                raise JaxgraspError(
+                    f"{path}: line {number} is not a result of jaxgrasp bench (no scene, or no integer K and start); "
+                    "choose another --out, or move the file away"
+                )
+            lines.append(line)
     starts: dict[tuple, list[int]] = {}
     for line in lines:
         starts.setdefault(batch_key(line), []).append(line["start"])

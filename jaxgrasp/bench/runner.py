@@ -53,6 +53,8 @@ def run_bench(
     """
     out.mkdir(parents=True, exist_ok=True)
     path = out / RESULTS
+    if path.is_dir():
+        raise JaxgraspError(f"{path} is a folder, where the results file goes; choose another --out")
     if path.exists() and path.stat().st_size and not settings.resume:
         raise JaxgraspError(f"{path} exists: pass --resume to continue it, or choose another --out")
     kept, dropped = records.complete_lines(path) if settings.resume else ([], False)

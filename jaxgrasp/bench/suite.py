@@ -52,7 +52,8 @@ def load_suite(specs: list[str], seed: int, steps: int | None) -> list[Scene]:
             scenes.append(load_scene(str(SCENES / f"{spec}.toml")))
         elif spec.endswith(".toml"):
             if not Path(spec).is_file():
-                raise JaxgraspError(f"--scenes {spec!r}: no such scene file")
+                what = "a folder, not a scene file" if Path(spec).is_dir() else "no such scene file"
+                raise JaxgraspError(f"--scenes {spec!r}: {what}")
             scenes.append(load_scene(spec))
         else:
             raise JaxgraspError(

@@ -4,6 +4,7 @@ from .batch import StartsOutput as StartsOutput
 from .batch import solve_starts as solve_starts
 from .options import PlanOptions as PlanOptions
 from .options import Weights as Weights
+from .options import solver_options as solver_options
 from .plan import PlanningProblem as PlanningProblem
 from .plan import TopDerivatives as TopDerivatives
 from .plan import block_trajectories as block_trajectories

@@ -9,11 +9,16 @@ from collections.abc import Mapping
 import jax
 
 from ..errors import SceneError
+from ..scene.fields import scene_label, show
 
 # How the motion level solves its block-banded Newton systems (multilevel.BandedHessian's `dense`).
 MOTION_SOLVERS = ("banded", "dense")
 # How a group of starts solved together runs its Newton loops (planner.solve.solve_group).
 BATCH_LOOPS = ("flat", "nested")
+# Upper bounds of the integer options: past them a plan's histories and trial batches outgrow any memory.
+MAX_ITERATIONS = 10_000
+MAX_LINE_SEARCH_TRIALS = 64
+_MOST = {"line_search_trials": MAX_LINE_SEARCH_TRIALS, "seed": 2**31 - 1, "contact_window": MAX_ITERATIONS}
 # m per rad: how far an angle of the top level counts in `max_grasp_step` (a 0.1 m lever arm, the scale at which
 # the IK term weighs rotation errors)
 ANGLE_LENGTH = 0.1
@@ -84,33 +89,34 @@ class PlanOptions:
         for key, value in values.items():
             if key in weight_names:
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
-                    raise SceneError(f"{where}.{key} = {value!r}: expected a non-negative number")
+                    raise SceneError(f"{where}.{key} = {show(value)}: expected a non-negative number")
                 weights[key] = float(value)
             elif key in ("objective_rtol", "system_quorum"):
                 top = 1 if key == "system_quorum" else float("inf")
                 if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= top:
                     expected = "a number from 0 to 1" if key == "system_quorum" else "a non-negative number"
-                    raise SceneError(f"{where}.{key} = {value!r}: expected {expected}")
+                    raise SceneError(f"{where}.{key} = {show(value)}: expected {expected}")
                 static[key] = float(value)
             elif key in ("max_pose_step", "max_grasp_step"):
                 if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
                     unit = "rad" if key == "max_pose_step" else "m"
-                    raise SceneError(f"{where}.{key} = {value!r}: expected a positive number ({unit})")
+                    raise SceneError(f"{where}.{key} = {show(value)}: expected a positive number ({unit})")
                 static[key] = float(value)
             elif key in ("motion_solver", "batch_loop"):
                 allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
                 if value not in allowed:
                     choices = " or ".join(f'"{name}"' for name in allowed)
-                    raise SceneError(f"{where}.{key} = {value!r}: expected {choices}")
+                    raise SceneError(f"{where}.{key} = {show(value)}: expected {choices}")
                 static[key] = value
             elif key in ("secant", "exact_hessian"):
                 if not isinstance(value, bool):
-                    raise SceneError(f"{where}.{key} = {value!r}: expected true or false")
+                    raise SceneError(f"{where}.{key} = {show(value)}: expected true or false")
                 static[key] = value
             elif key in static_names:
                 least = 1 if key == "line_search_trials" else 0
-                if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                    raise SceneError(f"{where}.{key} = {value!r}: expected an integer >= {least}")
+                most = _MOST.get(key, MAX_ITERATIONS)
+                if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:
+                    raise SceneError(f"{where}.{key} = {show(value)}: expected an integer from {least} to {most}")
                 static[key] = value
             else:
                 known = sorted(weight_names | static_names)
@@ -124,3 +130,8 @@ class PlanOptions:
         w = {k: v for k, v in changes.items() if k in weight_names}
         rest = {k: v for k, v in changes.items() if k not in weight_names}
         return dataclasses.replace(self, weights=dataclasses.replace(self.weights, **w), **rest)
+
+
+def solver_options(scene) -> PlanOptions:
+    """A scene's `[solver]` table as options (no device defaults: `plan.scene_options`); errors name its file."""
+    return PlanOptions.from_dict(scene.solver, f"{scene_label(scene.source)}: solver")

@@ -18,7 +18,7 @@ from . import terms
 from .aot import compiled, full_precision
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
-from .options import PlanOptions, Weights
+from .options import PlanOptions, Weights, solver_options
 from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
@@ -50,7 +50,7 @@ def _levels(robot: Robot, layout: Layout) -> PlannerLevels:
 
 def scene_options(scene: Scene) -> PlanOptions:
     """A scene's planner options: its `[solver]` table, and the device's defaults for what the table leaves out."""
-    options = PlanOptions.from_dict(scene.solver)
+    options = solver_options(scene)
     devices = jax.devices()
     if "line_search_trials" not in scene.solver:
         options = options.replace(line_search_trials=default_line_search_trials(devices))

@@ -118,7 +118,36 @@ class PlanResult:
                 f"{path}: malformed history, keyframes, handovers or starts ({type(err).__name__}: {err}); "
                 "expected a plan.json written by `jaxgrasp plan`"
             ) from None
+        _check_consistent(path, values)
         return cls(**values)
+
+
+HISTORY_FIELDS = ("objective", "grad_norm", "step_size", "inner_iterations")
+
+
+def _check_consistent(path: Path, values: dict) -> None:
+    """PlanFileError unless a plan's arrays fit one another (what the pictures read: history, trajectory, joints,
+    keyframe steps), so that a hand-edited or truncated file is refused before anything is written."""
+
+    def refuse(what: str):
+        raise PlanFileError(f"{path}: {what}; expected a plan.json written by `jaxgrasp plan`")
+
+    lengths = set()
+    for key in HISTORY_FIELDS:
+        if key not in values["history"] or values["history"][key].ndim != 1:
+            refuse(f"history.{key} is missing or not a list of numbers")
+        lengths.add(values["history"][key].shape[0])
+    if len(lengths) != 1 or 0 in lengths:
+        refuse(f"history fields {', '.join(HISTORY_FIELDS)} must be non-empty lists of one length")
+    trajectory, names = values["trajectory"], values["joint_names"]
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        refuse("joint_names is not a non-empty list of joint names")
+    if trajectory.ndim != 2 or trajectory.shape[0] < 2 or trajectory.shape[1] != len(names):
+        refuse(f"trajectory has shape {trajectory.shape}, not (n + 1, {len(names)}) for the {len(names)} joint names")
+    for i, keyframe in enumerate(values["keyframes"]):
+        step = keyframe.get("step") if isinstance(keyframe, dict) else None
+        if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < trajectory.shape[0]:
+            refuse(f"keyframes[{i}].step = {step!r} is not a step of the {trajectory.shape[0]}-row trajectory")
 
 
 def feasible(ik_mm, ik_deg, min_clearance) -> bool:

@@ -45,7 +45,10 @@ class Screening:
         parts = text.split(":")
         if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
             raise ValueError(f"--screen {text!r}: expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)")
-        return cls(int(parts[0]), int(parts[1]))
+        try:
+            return cls(int(parts[0]), int(parts[1]))
+        except ValueError as err:
+            raise ValueError(f"--screen {text!r}: {err}") from None
 
     def __str__(self) -> str:
         return f"{self.iterations}:{self.keep}"

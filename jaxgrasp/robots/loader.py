@@ -42,13 +42,18 @@ def _load_file(path: str, name: str) -> Robot:
         try:
             model = mujoco.MjModel.from_xml_string(xml)
         except ValueError as err:
-            raise RobotError(f"{path}: the URDF converted to MJCF does not compile: {err}") from None
+            raise RobotError(f"{path}: the URDF converted to MJCF does not compile: {_one_line(err)}") from None
     else:
         try:
             model = mujoco.MjModel.from_xml_path(path)
         except ValueError as err:
-            raise RobotError(f"{path}: not a valid MJCF model: {err}") from None
+            raise RobotError(f"{path}: not a valid MJCF model: {_one_line(err)}") from None
     return robot_from_mjmodel(model, name)
+
+
+def _one_line(err: Exception) -> str:
+    # MuJoCo's compiler errors span lines (message, then "Element ..., line N"): one line, as every user error.
+    return " ".join(str(err).split())
 
 
 def robot_xml_path(name_or_path: str | os.PathLike) -> Path:

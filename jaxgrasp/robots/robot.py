@@ -46,6 +46,10 @@ class Arm:
     """Bodies of the gripper subtree: their spheres may touch the block this arm grasps."""
     chain_bodies: tuple[int, ...]
     """Every body whose pose depends on this arm's joints."""
+    base: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """World position of the first joint's anchor, which no arm joint moves."""
+    reach: float = float("inf")
+    """An upper bound on the TCP's distance from `base` over all configurations (inf: not bounded)."""
 
     @property
     def dof(self) -> int:
@@ -168,6 +172,27 @@ def _joint_hops(parent: Sequence[int], body_has_joint: Sequence[bool], a: int, b
     return hops
 
 
+def _reach_bound(
+    model: mujoco.MjModel, data: mujoco.MjData, joint_ids: Sequence[int], tcp: int
+) -> tuple[tuple[float, float, float], float]:
+    """(first joint's anchor, bound on the TCP's distance from it) of a hinge chain, from kinematics `data`.
+
+    A hinge turns its subtree about an axis through its anchor, so the distance from one joint's anchor to
+    the next one's, and from the last one's to the TCP, is the same in every configuration; their sum bounds
+    the TCP's distance from the first anchor. That holds when the arm's joints are the only ones between the
+    world and the TCP; otherwise the reach is not bounded (inf).
+    """
+    base = tuple(float(x) for x in data.xanchor[joint_ids[0]])
+    on_path, body = set(), int(model.site_bodyid[tcp])
+    while body != 0:
+        on_path.update(range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body]))
+        body = int(model.body_parentid[body])
+    if on_path != set(joint_ids):
+        return base, float("inf")
+    points = [data.xanchor[j] for j in joint_ids] + [data.site_xpos[tcp]]
+    return base, float(sum(np.linalg.norm(b - a) for a, b in zip(points, points[1:], strict=False)))
+
+
 def robot_from_mjmodel(
     model: mujoco.MjModel, name: str, min_joint_hops: int = 2, home_clearance: float = 0.02
 ) -> Robot:
@@ -190,6 +215,11 @@ def robot_from_mjmodel(
                 f"{name}: joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is "
                 "not a hinge or slide joint; only fixed-base robots are supported"
             )
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+    qpos_home = np.array(model.key_qpos[key] if key >= 0 else model.qpos0, dtype=np.float64)
+    home = mujoco.MjData(model)
+    home.qpos[:] = qpos_home
+    mujoco.mj_kinematics(model, home)
     arms, q_min, q_max, offset = [], [], [], 0
     for arm_name, data in texts.items():
         fields = _parse_arm_text(name, arm_name, data)
@@ -216,7 +246,9 @@ def robot_from_mjmodel(
         )
         if gripper < 0:
             raise RobotError(f"{name}: arm {arm_name!r} names gripper body {gripper_name!r}, which the model lacks")
-        first_body = int(model.jnt_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint_names[0])])
+        joint_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, jn) for jn in joint_names]
+        first_body = int(model.jnt_bodyid[joint_ids[0]])
+        base, reach = _reach_bound(model, home, joint_ids, tcp)
         arms.append(
             Arm(
                 name=arm_name,
@@ -227,12 +259,11 @@ def robot_from_mjmodel(
                 tcp_name=fields["tcp"],
                 gripper_bodies=_subtree(parent, gripper),
                 chain_bodies=_subtree(parent, first_body),
+                base=base,
+                reach=reach,
             )
         )
         offset += len(joint_names)
-
-    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
-    qpos_home = np.array(model.key_qpos[key] if key >= 0 else model.qpos0, dtype=np.float64)
 
     spheres = [
         g for g in range(model.ngeom) if model.geom_group[g] == SPHERE_GROUP and int(model.geom_type[g]) == SPHERE
@@ -243,10 +274,7 @@ def robot_from_mjmodel(
     sphere_local = np.array([model.geom_pos[g] for g in spheres])
     sphere_radius = np.array([model.geom_size[g][0] for g in spheres])
 
-    data = mujoco.MjData(model)
-    data.qpos[:] = qpos_home
-    mujoco.mj_kinematics(model, data)
-    centres = np.array([data.geom_xpos[g] for g in spheres])
+    centres = np.array([home.geom_xpos[g] for g in spheres])
     has_joint = [model.body_jntnum[b] > 0 for b in range(model.nbody)]
     pairs = []
     for a in range(len(spheres)):

@@ -84,10 +84,10 @@ class Fields:
             raise self.error(path, value, "a non-empty string")
         return value
 
-    def integer(self, value, path: str, expected: str, minimum: int | None = None) -> int:
+    def integer(self, value, path: str, expected: str, minimum: int | None = None, maximum: int | None = None) -> int:
         if not isinstance(value, int) or isinstance(value, bool):
             raise self.error(path, value, expected)
-        if minimum is not None and value < minimum:
+        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
             raise self.error(path, value, expected)
         return value
 
@@ -114,6 +114,7 @@ class Fields:
         if quat_key not in data:
             return np.array([1.0, 0.0, 0.0, 0.0])
         quat = self.vector(data[quat_key], join(path, quat_key), 4)
-        if np.linalg.norm(quat) < 1e-9:
+        scale = np.abs(quat).max()  # divided out first: the norm of [1e308, 1e308, 0, 0] overflows
+        if scale < 1e-9:
             raise self.error(join(path, quat_key), data[quat_key], "a nonzero quaternion [w, x, y, z]")
-        return normalize_quat(quat)
+        return normalize_quat(quat / scale)

@@ -3,10 +3,13 @@
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 from jaxgrasp.errors import SceneError
 from jaxgrasp.scene.checks import check_references
 from jaxgrasp.scene.fields import Fields, closest, scene_label, show
-from jaxgrasp.scene.timeline import check_timeline
+from jaxgrasp.scene.obstacles import box_covering_spheres
+from jaxgrasp.scene.timeline import MAX_STEPS, check_timeline
 from jaxgrasp.scene.types import (
     Block,
     BoxObstacle,
@@ -26,7 +29,7 @@ _QUAT = "[w, x, y, z], nonzero"
 _TOP_KEYS = {
     "name": "a scene name (string)",
     "robot": "a built-in robot name or a path to an .xml/.urdf file",
-    "steps": "an integer number of steps >= 4",
+    "steps": f"an integer number of steps from 4 to {MAX_STEPS}",
     "table": "a table ([table])",
     "blocks": "a non-empty array of tables ([[blocks]])",
     "obstacles": "an array of tables ([[obstacles]])",
@@ -103,7 +106,7 @@ def scene_from_dict(data: dict, source: Path | None = None) -> Scene:
     else:
         name = source.stem if source is not None else "scene"
     robot = _robot(fields, top["robot"], source)
-    steps = fields.integer(top["steps"], "steps", _TOP_KEYS["steps"], minimum=4)
+    steps = fields.integer(top["steps"], "steps", _TOP_KEYS["steps"], minimum=4, maximum=MAX_STEPS)
     table = None
     if "table" in top:
         table_data = fields.table(top["table"], "table", _TABLE_KEYS, required=("height",))
@@ -131,10 +134,12 @@ def scene_from_dict(data: dict, source: Path | None = None) -> Scene:
 
 
 def check_arms(scene: Scene) -> None:
-    """Raise SceneError unless every task arm and handover arm is an arm of the scene's robot."""
+    """Raise SceneError unless every task arm and handover arm is an arm of the scene's robot, and each block's
+    pick and place positions lie within reach of the arm that picks or places it."""
     from jaxgrasp.robots import load_robot  # imported here: robot models pull in MuJoCo
 
-    arm_names = tuple(load_robot(scene.robot).arm_names)
+    robot = load_robot(scene.robot)
+    arm_names = tuple(robot.arm_names)
     fields = Fields(scene_label(scene.source))
     for i, task in enumerate(scene.tasks):
         named = [(f"tasks[{i}].arm", task.arm)]
@@ -143,6 +148,26 @@ def check_arms(scene: Scene) -> None:
             if arm not in arm_names:
                 expected = f"an arm of robot {show(scene.robot)}: {', '.join(arm_names)}"
                 raise fields.error(path, arm, expected + closest(arm, arm_names))
+    blocks = {block.name: block for block in scene.blocks}
+    for i, task in enumerate(scene.tasks):
+        block = blocks[task.block]
+        placing_arm = task.handovers[-1].arm if task.handovers else task.arm
+        targets = [
+            (f"blocks[{scene.blocks.index(block)}].position", block.position, task.arm),
+            (f"tasks[{i}].place_position", task.place_position, placing_arm),
+        ]
+        for path, position, arm_name in targets:
+            arm = robot.arm(arm_name)
+            distance = float(np.linalg.norm(position - np.asarray(arm.base)))
+            to_centre = 0.5 * float(np.linalg.norm(block.size))  # a grasp point lies on the block's surface
+            if distance > arm.reach + to_centre:
+                raise fields.error(
+                    path,
+                    position.tolist(),
+                    f"a position within reach of arm {arm_name!r} (for tasks[{i}]): it is {distance:.3g} m from the "
+                    f"arm's first joint at {np.round(arm.base, 3).tolist()}, and the arm reaches at most "
+                    f"{arm.reach:.3g} m, plus {to_centre:.3g} m to the block's centre (positions are in metres)",
+                )
 
 
 def _robot(fields: Fields, value, source: Path | None) -> str:
@@ -153,8 +178,12 @@ def _robot(fields: Fields, value, source: Path | None) -> str:
     if path.suffix.lower() not in ROBOT_SUFFIXES:
         known = ", ".join(show(r) for r in BUILTIN_ROBOTS)
         raise fields.error("robot", value, f"a built-in robot ({known}) or a path to an .xml (MJCF) or .urdf file")
-    path = ((source.parent if source is not None else Path.cwd()) / path).resolve()
-    if not path.is_file():
+    try:
+        path = ((source.parent if source is not None else Path.cwd()) / path).resolve()
+        found = path.is_file()
+    except (OSError, ValueError):  # a name the file system refuses (a NUL byte, too long)
+        raise fields.error("robot", value, "a valid path to a robot file") from None
+    if not found:
         raise fields.error("robot", value, f"an existing robot file (looked for {path})")
     return str(path)
 
@@ -183,13 +212,18 @@ def _obstacle(fields: Fields, data, path: str, index: int) -> SphereObstacle | B
     max_radius = None
     if "max_radius" in data:
         max_radius = fields.number(data["max_radius"], f"{path}.max_radius", positive=True)
-    return BoxObstacle(
+    box = BoxObstacle(
         name=name,
         center=center,
         size=fields.vector(data["size"], f"{path}.size", 3, positive=True),
         quat=fields.orientation(data, path, "rpy", "quat"),
         max_radius=max_radius,
     )
+    try:  # refused here, with the field named, rather than when a plan first asks for the spheres
+        box_covering_spheres(box.center, box.size, box.quat, box.max_radius)
+    except SceneError as err:
+        raise SceneError(f"{fields.label}: {path}: {err}") from None
+    return box
 
 
 def _task(fields: Fields, data, path: str, steps: int) -> Task:

@@ -5,9 +5,17 @@ import numpy as np
 from jaxgrasp.errors import SceneError
 from jaxgrasp.scene.rotations import matrix_from_quat
 
+# Beyond this many spheres per box the collision terms would cost more than the rest of a plan together (and a
+# tiny max_radius would take the covering itself forever): such a box is refused, not covered.
+MAX_BOX_SPHERES = 10_000
+
 
 def box_covering_spheres(
-    center: np.ndarray, size: np.ndarray, quat: np.ndarray, max_radius: float | None = None
+    center: np.ndarray,
+    size: np.ndarray,
+    quat: np.ndarray,
+    max_radius: float | None = None,
+    max_spheres: int = MAX_BOX_SPHERES,
 ) -> np.ndarray:
     """Equal spheres covering a box: every point of the box lies inside at least one sphere.
 
@@ -25,6 +33,7 @@ def box_covering_spheres(
         size: (3,) full edge lengths along the box's x, y, z, all > 0.
         quat: (4,) box orientation (w, x, y, z).
         max_radius: the largest sphere radius allowed, > 0.
+        max_spheres: SceneError if the covering needs more spheres than this.
 
     Returns:
         (K, 4) rows [cx, cy, cz, r] in the world, all with the same r <= max_radius (up to
@@ -39,6 +48,11 @@ def box_covering_spheres(
     # The tolerance keeps rounding from splitting a cube whose |c| equals the default bound.
     while np.linalg.norm(half / counts) > max_radius * (1 + 1e-9):
         counts[np.argmax(half / counts)] += 1
+        if np.prod(counts) > max_spheres:
+            raise SceneError(
+                f"covering a box of size {np.round(2 * half, 4).tolist()} m with spheres of radius at most "
+                f"{max_radius:.3g} m needs more than {max_spheres} spheres; set a larger max_radius (m)"
+            )
     cell = half / counts
     axes = [-half[i] + cell[i] * (2 * np.arange(counts[i]) + 1) for i in range(3)]
     offsets = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)

@@ -10,6 +10,9 @@ from jaxgrasp.errors import SceneError
 from jaxgrasp.scene.fields import Fields, scene_label, show
 from jaxgrasp.scene.types import Scene, Task
 
+# The paper's plans use n = 12 to 50; past this the motion level's arrays and solve times grow out of any use.
+MAX_STEPS = 1000
+
 
 def check_timeline(scene: Scene) -> None:
     """Raise SceneError unless the schedule is feasible.
