@@ -84,10 +84,7 @@ def _screening(text: str | None):
     """`--screen ITERATIONS:KEEP` as a `Screening` (None: every start solved in full)."""
     from .planner.screening import Screening
 
-    try:
-        return None if text is None else Screening.parse(text)
-    except ValueError as err:
-        raise JaxgraspError(str(err)) from None
+    return None if text is None else Screening.parse(text)
 
 
 def _plan(args) -> int:

@@ -107,7 +107,7 @@ def test_bad_inputs_raise_clear_errors(scene):
     for bad in (0.0, -1.0, float("nan"), "1"):
         with pytest.raises(JaxgraspError, match="penalty_weight"):
             penalty_method(scene, penalty_weight=bad)
-    with pytest.raises(JaxgraspError, match="max_iterations = 0: expected an integer >= 1"):
+    with pytest.raises(JaxgraspError, match="max_iterations = 0: expected an integer from 1 to 10000"):
         penalty_method(scene, PlanOptions(), max_iterations=0)
     with pytest.raises(JaxgraspError, match=r"trajectory: expected shape \(13, 6\)"):
         penalty_terms(PlanningProblem(scene), np.zeros(3), np.zeros(12), np.zeros((12, 6)))

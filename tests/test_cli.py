@@ -208,7 +208,7 @@ def _saved_plan(tmp_path, **fields) -> Path:
         (dict(scene="other"), "is a plan of scene 'other' (ur5), but"),
         (dict(trajectory=[[0.0] * 5] * 9), "trajectory has shape (9, 5), not (n + 1, 6) for the 6 joint names"),
         (
-            dict(trajectory=[[0.0] * 5] * 9, joint_names=list(UR5_JOINTS[:5])),
+            dict(trajectory=[[0.0] * 5] * 9, joint_names=list(UR5_JOINTS[:5]), arm_joints=dict(arm=list(range(5)))),
             "trajectory has shape (9, 5), the scene needs (9, 6)",
         ),
         (dict(trajectory=[[None] * 6] * 9), "non-finite"),
@@ -218,6 +218,9 @@ def _saved_plan(tmp_path, **fields) -> Path:
             "history fields objective, grad_norm, step_size, inner_iterations must be non-empty lists of one length",
         ),
         (dict(joint_names=5), "joint_names is not a non-empty list of joint names"),
+        (dict(grasps="junk"), "grasps is not a list of grasp records"),
+        (dict(arm_joints=dict(arm=[0, 9])), "arm_joints is not a table of each arm's trajectory columns (0..5)"),
+        (dict(objective="abc"), "objective = 'abc' is not a number"),
         (dict(joint_names=["j1"]), "trajectory has shape (9, 6), not (n + 1, 1) for the 1 joint names"),
         (
             dict(keyframes=[dict(arm="arm", step=999, q=[0.0] * 6)]),

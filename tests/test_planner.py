@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, replan
+from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.planner import starts
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.scene import scene_from_dict
@@ -234,7 +235,53 @@ def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():
 
 
 def test_out_of_reach_target_is_infeasible_not_an_exception():
-    result = PlanningProblem(ur5_scene(place=(1.6, 0.3))).solve()
+    # 1.29 m from the shoulder: past the arm's reach (about 1.06 m to the TCP), inside the bound that
+    # `check_arms` refuses beyond (1.37 m plus the block), so only the solve can tell.
+    result = PlanningProblem(ur5_scene(place=(1.25, 0.3))).solve()
     assert result.status == "infeasible"
     assert np.all(np.isfinite(result.trajectory))
     assert result.ik_position_error_mm.max() > 1.0
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return PlanningProblem(ur5_scene())
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda p: p.solve(starts=0), "starts = 0: expected an integer >= 1"),
+        (lambda p: p.solve(starts=True), "starts = True: expected an integer >= 1"),
+        (lambda p: p.solve(starts=2.5), "starts = 2.5: expected an integer >= 1"),
+        (lambda p: p.solve(starts=4, x_top0=np.zeros(3)), "starts = 4 and x_top0: pass one way of starting"),
+        (lambda p: p.solve(x_top0=np.zeros(5)), "x_top0: expected shape (1, 3) (x, y, theta per grasp"),
+        (lambda p: p.solve(x_top0=[[np.nan, 0, 0]]), "x_top0: every entry must be finite"),
+        (lambda p: p.solve(x_top0="abc"), "x_top0: expected numbers, got str"),
+        (lambda p: p.solve(screen="3:2"), "screen = '3:2': expected a Screening"),
+        (lambda p: p.solve(warm="plan.json"), "warm: expected a PlanResult"),
+        (lambda p: p.top_gradient(np.zeros(4)), "x_top: expected shape (3,)"),
+        (lambda p: PlanningProblem(123), "scene: expected a Scene or the path of a scene file, got int"),
+        (lambda p: PlanningProblem(p.scene, {}), "options: expected a PlanOptions"),
+        (lambda p: PlanningProblem(ur5_scene(place=(1.6, 0.3))), "tasks[0].place_position = [1.6, 0.3, 0.0115]: "),
+        (lambda p: p.options.replace(smooth=-1), "PlanOptions.smooth = -1: expected a non-negative number"),
+        (lambda p: p.options.replace(max_iteration=3), "PlanOptions.max_iteration: unknown solver option (did you"),
+        (lambda p: p.options.replace(motion_solver="qr"), 'PlanOptions.motion_solver = "qr": expected "banded"'),
+        (lambda p: p.options.replace(weights=3), "PlanOptions.weights: expected a Weights, got int"),
+        (lambda p: Screening(3, 0), "screening keep = 0: expected an integer >= 1"),
+    ],
+)
+def test_bad_api_inputs_raise_one_clear_error_before_compiling(problem, call, message):
+    with pytest.raises(JaxgraspError) as error:
+        call(problem)
+    assert message in str(error.value)
+    assert error.value.__cause__ is None
+
+
+def test_a_warm_plan_of_another_layout_is_refused():
+    from jaxgrasp.planner.inputs import checked_warm
+
+    result = PlanResult.__new__(PlanResult)  # only the fields checked_warm reads
+    result.x_top, result.x_pose, result.trajectory, result.status = np.zeros(3), np.zeros(12), np.zeros((9, 6)), "x"
+    with pytest.raises(JaxgraspError, match=r"its trajectory has shape \(9, 6\), this problem needs \(13, 6\)"):
+        checked_warm(result, 3, 12, (13, 6))

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..planner import PlanOptions, PlanResult
+from ..planner import PlanningProblem, PlanOptions, PlanResult
 from ..scene import Scene
-from .inputs import planning_problem, top_variables
+from .inputs import top_variables
 
 
 def fixed_grasp(scene: Scene | str | Path, options: PlanOptions | None = None, x_top=None) -> PlanResult:
@@ -22,6 +22,6 @@ def fixed_grasp(scene: Scene | str | Path, options: PlanOptions | None = None, x
         options: planner options (None: the scene's `[solver]` table); `tol_grasp` is overridden.
         x_top: `(num_top,)` grasps (x, y, theta each) then handover pose offsets (6 each).
     """
-    problem = planning_problem(scene, options)
-    frozen = planning_problem(problem.scene, problem.options.replace(tol_grasp=float("inf")))
+    problem = PlanningProblem(scene, options)
+    frozen = PlanningProblem(problem.scene, problem.options.replace(tol_grasp=float("inf")))
     return frozen.solve(x_top0=top_variables(frozen, x_top))

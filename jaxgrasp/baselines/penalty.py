@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import numbers
 import time
 from pathlib import Path
 
@@ -29,12 +30,13 @@ from ..multilevel.newton import LowerReport, newton_minimize
 from ..multilevel.strategies import clip_eigenvalues
 from ..planner import PlanningProblem, PlanOptions, PlanResult
 from ..planner.aot import compiled, full_precision
+from ..planner.inputs import checked_array
 from ..planner.layout import Layout, ProblemArrays
 from ..planner.levels import PlannerLevels
-from ..planner.options import Weights
+from ..planner.options import MAX_ITERATIONS, Weights
 from ..planner.solve import SolveOutput, diagnostics, home_pose, lower_warm_start
 from ..scene import Scene
-from .inputs import checked_array, planning_problem, top_variables
+from .inputs import top_variables
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,13 +75,14 @@ def penalty_method(
         A `PlanResult` whose history holds, per iteration, `objective` (O_grasp) and `penalty` (their sum is
         what is minimised), `grad_norm` (of F) and `step_size`.
     """
-    problem = planning_problem(scene, options)
-    number = isinstance(penalty_weight, int | float) and not isinstance(penalty_weight, bool)
+    problem = PlanningProblem(scene, options)
+    number = isinstance(penalty_weight, numbers.Real) and not isinstance(penalty_weight, bool)
     if not (number and np.isfinite(penalty_weight) and penalty_weight > 0):
         raise JaxgraspError(f"penalty_weight = {penalty_weight!r}: expected a finite number > 0")
     cap = problem.options.max_iterations if max_iterations is None else max_iterations
-    if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
-        raise JaxgraspError(f"max_iterations = {max_iterations!r}: expected an integer >= 1")
+    if isinstance(cap, bool) or not isinstance(cap, numbers.Integral) or not 1 <= cap <= MAX_ITERATIONS:
+        raise JaxgraspError(f"max_iterations = {cap!r}: expected an integer from 1 to {MAX_ITERATIONS}")
+    cap = int(cap)
     x_top = problem.x_top_init if x_top0 is None else top_variables(problem, x_top0)
     static = (problem.levels, dataclasses.replace(problem.static_options, max_iterations=cap))
     args = (problem.arrays, problem.weights, jnp.asarray(penalty_weight, x_top.dtype), x_top, _free_entries(problem))

@@ -17,14 +17,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..multilevel import History, MultilevelProblem, Status
-from ..planner import PlanOptions, PlanResult
+from ..planner import PlanningProblem, PlanOptions, PlanResult
 from ..planner.aot import compiled
 from ..planner.layout import ProblemArrays
 from ..planner.levels import PlannerLevels, tolerances
 from ..planner.options import Weights
 from ..planner.solve import SolveOutput, diagnostics, home_pose, initial_motion
 from ..scene import Scene
-from .inputs import planning_problem, top_variables
+from .inputs import top_variables
 
 
 def sequential(scene: Scene | str | Path, options: PlanOptions | None = None, x_top=None) -> PlanResult:
@@ -40,7 +40,7 @@ def sequential(scene: Scene | str | Path, options: PlanOptions | None = None, x_
         counts the Newton steps of both solves) and `solver_status` from the pose solve, or from the motion
         solve if the pose solve converged.
     """
-    problem = planning_problem(scene, options)
+    problem = PlanningProblem(scene, options)
     x = top_variables(problem, x_top)
     static, args = (problem.levels, problem.static_options), (problem.arrays, problem.weights, x)
     executable, compile_s = compiled(sequential_core, static, args)

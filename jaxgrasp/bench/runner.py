@@ -51,6 +51,9 @@ def run_bench(
 
     Scenes are padded to one obstacle-sphere count, so scenes of the same layout share one compiled solve.
     """
+    if not scenes:
+        raise JaxgraspError("scenes: expected at least one scene")
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / RESULTS
     if path.is_dir():

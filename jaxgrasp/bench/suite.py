@@ -76,6 +76,9 @@ def random_task(seed: int, index: int, steps: int) -> Scene:
     random sphere, so that the centre grasp collides and the grasp must move along the block. The task's
     [solver] table caps the top level at `MAX_ITERATIONS`, as ur5_pick_place.toml does.
     """
+    for name, value in (("seed", seed), ("index", index)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise JaxgraspError(f"random_task: {name} = {value!r}: expected an integer >= 0")
     rng = np.random.default_rng([seed, index])
     pick, place = _pose_on_table(rng), _pose_on_table(rng)
     while np.linalg.norm(pick[:2] - place[:2]) < MIN_TRAVEL:

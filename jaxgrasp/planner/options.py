@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
+import numbers
 from collections.abc import Mapping
 
 import jax
 
-from ..errors import SceneError
+from ..errors import JaxgraspError, SceneError
 from ..scene.fields import scene_label, show
 
 # How the motion level solves its block-banded Newton systems (multilevel.BandedHessian's `dense`).
@@ -83,53 +85,73 @@ class PlanOptions:
     @classmethod
     def from_dict(cls, values: Mapping[str, object], where: str = "solver") -> PlanOptions:
         """Options from a flat mapping (a scene's `[solver]` table): weight names or the fields above."""
-        weight_names = {f.name for f in dataclasses.fields(Weights)}
-        static_names = {f.name for f in dataclasses.fields(cls)} - {"weights"}
-        weights, static = {}, {}
-        for key, value in values.items():
-            if key in weight_names:
-                if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
-                    raise SceneError(f"{where}.{key} = {show(value)}: expected a non-negative number")
-                weights[key] = float(value)
-            elif key in ("objective_rtol", "system_quorum"):
-                top = 1 if key == "system_quorum" else float("inf")
-                if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= top:
-                    expected = "a number from 0 to 1" if key == "system_quorum" else "a non-negative number"
-                    raise SceneError(f"{where}.{key} = {show(value)}: expected {expected}")
-                static[key] = float(value)
-            elif key in ("max_pose_step", "max_grasp_step"):
-                if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                    unit = "rad" if key == "max_pose_step" else "m"
-                    raise SceneError(f"{where}.{key} = {show(value)}: expected a positive number ({unit})")
-                static[key] = float(value)
-            elif key in ("motion_solver", "batch_loop"):
-                allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
-                if value not in allowed:
-                    choices = " or ".join(f'"{name}"' for name in allowed)
-                    raise SceneError(f"{where}.{key} = {show(value)}: expected {choices}")
-                static[key] = value
-            elif key in ("secant", "exact_hessian"):
-                if not isinstance(value, bool):
-                    raise SceneError(f"{where}.{key} = {show(value)}: expected true or false")
-                static[key] = value
-            elif key in static_names:
-                least = 1 if key == "line_search_trials" else 0
-                most = _MOST.get(key, MAX_ITERATIONS)
-                if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:
-                    raise SceneError(f"{where}.{key} = {show(value)}: expected an integer from {least} to {most}")
-                static[key] = value
-            else:
-                known = sorted(weight_names | static_names)
-                close = difflib.get_close_matches(key, known, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else f"; known options: {', '.join(known)}"
-                raise SceneError(f"{where}.{key}: unknown solver option{hint}")
-        return cls(weights=Weights(**weights), **static)
+        if not isinstance(values, Mapping):
+            raise SceneError(f"{where}: expected a table of options, got {type(values).__name__}")
+        return cls()._changed(values, where, SceneError)
 
     def replace(self, **changes) -> PlanOptions:
-        weight_names = {f.name for f in dataclasses.fields(Weights)}
-        w = {k: v for k, v in changes.items() if k in weight_names}
-        rest = {k: v for k, v in changes.items() if k not in weight_names}
-        return dataclasses.replace(self, weights=dataclasses.replace(self.weights, **w), **rest)
+        """These options with `changes` (weight names or the fields above), each checked as `from_dict` checks
+        a scene's table (a JaxgraspError names the bad one); `weights=` takes a whole `Weights`."""
+        return self._changed(changes, "PlanOptions", JaxgraspError)
+
+    def _changed(self, changes: Mapping[str, object], where: str, error: type) -> PlanOptions:
+        weights, static = {}, {}
+        for key, value in changes.items():
+            if key == "weights":
+                if not isinstance(value, Weights):
+                    raise error(f"{where}.weights: expected a Weights, got {type(value).__name__}")
+                static[key] = value
+            elif key in _WEIGHT_NAMES:
+                weights[key] = _checked(key, value, where, error)
+            else:
+                static[key] = _checked(key, value, where, error)
+        base = static.pop("weights", self.weights)
+        return dataclasses.replace(self, weights=dataclasses.replace(base, **weights), **static)
+
+
+_WEIGHT_NAMES = frozenset(f.name for f in dataclasses.fields(Weights))
+_STATIC_NAMES = frozenset(f.name for f in dataclasses.fields(PlanOptions)) - {"weights"}
+
+
+def _checked(key: str, value, where: str, error: type):
+    """`value` of option `key` in its type, or `error` naming `where.key`, the value and what is expected."""
+
+    def refuse(expected: str):
+        return error(f"{where}.{key} = {show(value)}: expected {expected}")
+
+    is_number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if key in _WEIGHT_NAMES:  # tolerances may be inf (never stop on that level's gradient); weights may not
+        if not is_number or not value >= 0 or (math.isinf(value) and not key.startswith("tol_")):
+            raise refuse("a non-negative number")
+        return float(value)
+    if key in ("objective_rtol", "system_quorum"):
+        top = 1 if key == "system_quorum" else math.inf
+        if not is_number or not 0 <= value <= top:
+            raise refuse("a number from 0 to 1" if key == "system_quorum" else "a non-negative number")
+        return float(value)
+    if key in ("max_pose_step", "max_grasp_step"):
+        if not is_number or not value > 0:
+            raise refuse(f"a positive number ({'rad' if key == 'max_pose_step' else 'm'})")
+        return float(value)
+    if key in ("motion_solver", "batch_loop"):
+        allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
+        if value not in allowed:
+            raise refuse(" or ".join(f'"{name}"' for name in allowed))
+        return value
+    if key in ("secant", "exact_hessian"):
+        if not isinstance(value, bool):
+            raise refuse("true or false")
+        return value
+    if key in _STATIC_NAMES:
+        least = 1 if key == "line_search_trials" else 0
+        most = _MOST.get(key, MAX_ITERATIONS)
+        if not isinstance(value, numbers.Integral) or isinstance(value, bool) or not least <= value <= most:
+            raise refuse(f"an integer from {least} to {most}")
+        return int(value)
+    known = sorted(_WEIGHT_NAMES | _STATIC_NAMES)
+    close = difflib.get_close_matches(key, known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else f"; known options: {', '.join(known)}"
+    raise error(f"{where}.{key}: unknown solver option{hint}")
 
 
 def solver_options(scene) -> PlanOptions:

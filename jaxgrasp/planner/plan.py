@@ -5,17 +5,29 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..errors import JaxgraspError
 from ..robots import Robot, load_robot
-from ..scene import Scene, load_scene
+from ..scene import Scene
 from ..scene.rotations import quat_from_matrix
 from . import terms
 from .aot import compiled, full_precision
+from .inputs import (
+    TOP_LAYOUT,
+    checked_array,
+    checked_options,
+    checked_scene,
+    checked_screen,
+    checked_starts,
+    checked_top_starts,
+    checked_warm,
+)
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights, solver_options
@@ -66,9 +78,9 @@ class PlanningProblem:
     gradient, for checking derivatives or plotting the objective over grasps.
     """
 
-    def __init__(self, scene: Scene | str, options: PlanOptions | None = None):
-        self.scene = load_scene(scene) if isinstance(scene, str) else scene
-        self.options = options if options is not None else scene_options(self.scene)
+    def __init__(self, scene: Scene | str | Path, options: PlanOptions | None = None):
+        self.scene = checked_scene(scene)
+        self.options = checked_options(options) or scene_options(self.scene)
         self.robot = load_robot(self.scene.robot)
         self.layout, self.arrays = build_problem(self.scene, self.robot, self.options)
         self.levels = _levels(self.robot, self.layout)
@@ -100,6 +112,8 @@ class PlanningProblem:
         """The re-solved objective, its total gradient, the lower solutions and their sensitivities to x_top
         (lower levels started as in `top_objective`), from one compiled program."""
         dtype = self.arrays.q_home.dtype
+        x_top = checked_array("x_top", x_top, (self.layout.num_top,), TOP_LAYOUT)
+        warm = self._checked_warm(warm)
         if warm is None:  # placeholders, unused: the program solves the keyframes and trajectory for x_top
             x_motion = jnp.zeros((self.layout.num_steps + 1, self.layout.dof), dtype)
             x_pose = home_pose(self.layout, self.arrays)
@@ -158,7 +172,7 @@ class PlanningProblem:
         of the same layout compiled it before) and `solve_time_s` the solve alone.
         """
         start = self._starts(starts, x_top0, warm)
-        if screen is not None and start[0].shape[0] > screen.keep:
+        if checked_screen(screen) is not None and start[0].shape[0] > screen.keep:
             out, compile_s, elapsed = solve_screened(self._prepare, start, screen)
             return self._result(out, elapsed, compile_s)
         solve, compile_s = self._prepare(None, start)
@@ -186,16 +200,26 @@ class PlanningProblem:
         executable, compile_s = compiled(_solve, static, (*shared, *groups[0], *run))
         return lambda: join_groups([executable(*shared, *g, *run) for g in groups], k), compile_s
 
+    def _checked_warm(self, warm) -> PlanResult | None:
+        shape = (self.layout.num_steps + 1, self.layout.dof)
+        return checked_warm(warm, self.layout.num_top, self.layout.pose_size, shape)
+
     def _starts(self, starts, x_top0, warm) -> tuple:
         """Start arrays (x_top0, x_pose0, x_motion0, offsets, warm): `starts` guesses, the given grasps, or a plan."""
         T, dof = self.layout.num_steps + 1, self.layout.dof
+        starts, warm = checked_starts(starts), self._checked_warm(warm)
+        given = [name for name, value in (("x_top0", x_top0), ("warm", warm)) if value is not None]
+        if starts != 1:
+            given.insert(0, f"starts = {starts}")
+        if len(given) > 1:
+            raise JaxgraspError(f"{' and '.join(given)}: pass one way of starting, not both")
         if warm is not None:
             x_top0, x_pose0, x_motion0 = (jnp.asarray(a)[None] for a in (warm.x_top, warm.x_pose, warm.trajectory))
             return x_top0, x_pose0, x_motion0, jnp.zeros_like(x_motion0), True
         if x_top0 is None:
             guesses, offsets = self.start_guesses(starts)
         else:
-            guesses = jnp.atleast_2d(jnp.asarray(x_top0))
+            guesses = jnp.asarray(checked_top_starts(x_top0, self.layout.num_top))
             offsets = jnp.zeros((guesses.shape[0], T, dof))
         home = home_pose(self.layout, self.arrays)
         x_pose0 = jnp.broadcast_to(home, (guesses.shape[0], *home.shape))

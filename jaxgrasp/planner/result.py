@@ -81,6 +81,8 @@ class PlanResult:
     @classmethod
     def load_json(cls, path: str | Path) -> PlanResult:
         """A plan written by `save_json` (`jaxgrasp plan`'s plan.json); PlanFileError if the file is not one."""
+        if not isinstance(path, str | Path):
+            raise PlanFileError(f"path: expected the path of a plan.json, got {type(path).__name__}")
         path = Path(path)
         try:
             data = json.loads(path.read_text())
@@ -144,6 +146,17 @@ def _check_consistent(path: Path, values: dict) -> None:
         refuse("joint_names is not a non-empty list of joint names")
     if trajectory.ndim != 2 or trajectory.shape[0] < 2 or trajectory.shape[1] != len(names):
         refuse(f"trajectory has shape {trajectory.shape}, not (n + 1, {len(names)}) for the {len(names)} joint names")
+    dof = trajectory.shape[1]
+    columns = values["arm_joints"]
+    if not isinstance(columns, dict) or not all(
+        isinstance(c, list) and all(isinstance(j, int) and 0 <= j < dof for j in c) for c in columns.values()
+    ):
+        refuse(f"arm_joints is not a table of each arm's trajectory columns (0..{dof - 1})")
+    if not isinstance(values["grasps"], list) or not all(isinstance(g, dict) for g in values["grasps"]):
+        refuse("grasps is not a list of grasp records")
+    for name in ("objective", "solve_time_s", "compile_time_s"):
+        if values[name] is not None and (isinstance(values[name], bool) or not isinstance(values[name], int | float)):
+            refuse(f"{name} = {values[name]!r} is not a number")
     for i, keyframe in enumerate(values["keyframes"]):
         step = keyframe.get("step") if isinstance(keyframe, dict) else None
         if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < trajectory.shape[0]:

@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..errors import JaxgraspError
 from ..multilevel import History
 from .options import PlanOptions
 from .solve import SolveOutput
@@ -37,18 +38,18 @@ class Screening:
         for name in ("iterations", "keep"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"screening {name} = {value!r}: expected an integer >= 1")
+                raise JaxgraspError(f"screening {name} = {value!r}: expected an integer >= 1")
 
     @classmethod
     def parse(cls, text: str) -> Screening:
         """From "ITERATIONS:KEEP" (the CLI's `--screen 3:2`)."""
         parts = text.split(":")
         if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-            raise ValueError(f"--screen {text!r}: expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)")
+            raise JaxgraspError(f"--screen {text!r}: expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)")
         try:
             return cls(int(parts[0]), int(parts[1]))
-        except ValueError as err:
-            raise ValueError(f"--screen {text!r}: {err}") from None
+        except JaxgraspError as err:
+            raise JaxgraspError(f"--screen {text!r}: {err}") from None
 
     def __str__(self) -> str:
         return f"{self.iterations}:{self.keep}"

@@ -15,6 +15,8 @@ def with_steps(scene: Scene, steps: int, name: str = "steps =") -> Scene:
     Raises SceneError if `steps` is not an integer from 4 to MAX_STEPS or the rounded events no longer form a
     valid timeline; its message calls the value `name` (the CLI's "--steps").
     """
+    if not isinstance(scene, Scene):
+        raise SceneError(f"scene: expected a Scene (load_scene(path) reads a file), got {type(scene).__name__}")
     if isinstance(steps, bool) or not isinstance(steps, int) or not 4 <= steps <= MAX_STEPS:
         raise SceneError(f"{name} {steps!r}: expected an integer from 4 to {MAX_STEPS}")
     scale = steps / scene.steps

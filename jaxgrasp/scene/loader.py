@@ -93,12 +93,13 @@ def load_scene(path: str | Path, check_robot: bool = True) -> Scene:
     return scene
 
 
-def scene_from_dict(data: dict, source: Path | None = None) -> Scene:
+def scene_from_dict(data: dict, source: str | Path | None = None) -> Scene:
     """Validate parsed TOML data (timeline included, arm names not) into a Scene.
 
     `source` is the file the data came from: errors name it and a relative robot path is resolved
     from its folder (from the current directory if None).
     """
+    source = None if source is None else Path(source)
     fields = Fields(scene_label(source))
     top = fields.table(data, "", _TOP_KEYS, required=("robot", "steps", "blocks", "tasks"))
     if "name" in top:
