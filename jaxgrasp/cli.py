@@ -265,7 +265,7 @@ def _bench(args) -> int:
         ("--repeats", args.repeats, 1, None),
         ("--max-iterations", args.max_iterations, 1, MAX_ITERATIONS),
         ("--steps", args.steps, 4, MAX_STEPS),
-        ("--seed", args.seed, 0, None),
+        ("--seed", args.seed, 0, 2**31 - 1),
         ("--chunk", args.chunk, 0, None),
         ("--line-search-trials", args.line_search_trials, 1, MAX_LINE_SEARCH_TRIALS),
         ("--host-devices", args.host_devices, 1, None),

@@ -268,6 +268,7 @@ def problem():
         (lambda p: p.options.replace(max_iteration=3), "PlanOptions.max_iteration: unknown solver option (did you"),
         (lambda p: p.options.replace(motion_solver="qr"), 'PlanOptions.motion_solver = "qr": expected "banded"'),
         (lambda p: p.options.replace(weights=3), "PlanOptions.weights: expected a Weights, got int"),
+        (lambda p: PlanOptions(max_iterations=-5), "PlanOptions.max_iterations = -5: expected an integer from 0 to"),
         (lambda p: Screening(3, 0), "screening keep = 0: expected an integer >= 1"),
     ],
 )

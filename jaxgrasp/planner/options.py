@@ -82,6 +82,15 @@ class PlanOptions:
     system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
     seed: int = 0  # multi-start perturbations
 
+    def __post_init__(self):
+        # Built directly (PlanOptions(max_iterations=50)) as well as by from_dict and replace: every static
+        # field is checked here. Weights are checked by from_dict and replace only: inside jit they are tracers.
+        if not isinstance(self.weights, Weights):
+            raise JaxgraspError(f"PlanOptions.weights: expected a Weights, got {type(self.weights).__name__}")
+        for field in dataclasses.fields(self):
+            if field.name != "weights":
+                _checked(field.name, getattr(self, field.name), "PlanOptions", JaxgraspError)
+
     @classmethod
     def from_dict(cls, values: Mapping[str, object], where: str = "solver") -> PlanOptions:
         """Options from a flat mapping (a scene's `[solver]` table): weight names or the fields above."""
