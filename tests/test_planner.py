@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, replan
+from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, Weights, replan
 from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.planner import starts
 from jaxgrasp.planner.aot import compiled
@@ -270,6 +270,10 @@ def problem():
         (lambda p: p.options.replace(weights=3), "PlanOptions.weights: expected a Weights, got int"),
         (lambda p: PlanOptions(max_iterations=-5), "PlanOptions.max_iterations = -5: expected an integer from 0 to"),
         (lambda p: Screening(3, 0), "screening keep = 0: expected an integer >= 1"),
+        (
+            lambda p: PlanningProblem(p.scene, PlanOptions(weights=Weights(collision=-1.0))),
+            "options.weights.collision = -1.0: expected a non-negative number",
+        ),
     ],
 )
 def test_bad_api_inputs_raise_one_clear_error_before_compiling(problem, call, message):

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import JaxgraspError
 from ..scene import Scene, check_arms, load_scene
-from .options import PlanOptions
+from .options import PlanOptions, check_weights
 from .result import PlanResult
 from .screening import Screening
 
@@ -55,6 +55,8 @@ def checked_options(options) -> PlanOptions | None:
         raise JaxgraspError(
             f"options: expected a PlanOptions (e.g. PlanOptions.from_dict({{...}})), got {type(options).__name__}"
         )
+    if options is not None:
+        check_weights(options.weights)
     return options
 
 

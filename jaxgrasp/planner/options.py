@@ -9,6 +9,7 @@ import numbers
 from collections.abc import Mapping
 
 import jax
+import numpy as np
 
 from ..errors import JaxgraspError, SceneError
 from ..scene.fields import scene_label, show
@@ -161,6 +162,24 @@ def _checked(key: str, value, where: str, error: type):
     close = difflib.get_close_matches(key, known, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else f"; known options: {', '.join(known)}"
     raise error(f"{where}.{key}: unknown solver option{hint}")
+
+
+def check_weights(weights: Weights, where: str = "options.weights") -> None:
+    """A JaxgraspError naming the first weight of `weights` that `PlanOptions.from_dict` would refuse.
+
+    For a `Weights(...)` built directly, which is not checked when built since inside jit its fields are
+    tracers; a traced field is skipped.
+    """
+    for field in dataclasses.fields(Weights):
+        value = getattr(weights, field.name)
+        if isinstance(value, jax.core.Tracer):
+            continue
+        try:
+            entries = np.asarray(value, dtype=float).ravel().tolist()
+        except (TypeError, ValueError):
+            entries = [value]
+        for entry in entries:
+            _checked(field.name, entry, where, JaxgraspError)
 
 
 def solver_options(scene) -> PlanOptions:
