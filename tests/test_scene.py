@@ -143,6 +143,16 @@ def test_a_target_out_of_reach_is_refused_with_its_distance(tmp_path):
     )
 
 
+def test_an_obstacle_around_the_robot_base_is_refused(tmp_path):
+    _load_robot()
+    path = _write(tmp_path, BASE.replace("center = [0.4, 0.0, 0.2]", "center = [0.0, 0.0, 0.1]"))
+    with pytest.raises(SceneError) as error:
+        load_scene(path)
+    assert "obstacles[0].center = [0.0, 0.0, 0.1]: expected an obstacle clear of the robot: it holds the first " in (
+        str(error.value)
+    )
+
+
 def test_a_quaternion_too_large_for_its_norm_is_normalised(tmp_path):
     path = _write(tmp_path, BASE.replace("rpy = [1.5707963268, 0.0, 0.0]", "quat = [1e308, 1e308, 0, 0]", 1))
     np.testing.assert_allclose(load_scene(path, check_robot=False).blocks[0].quat, [0.5**0.5, 0.5**0.5, 0, 0])
@@ -285,6 +295,17 @@ BAD_FILES = [
     ("0.45, -0.25, 0.0115]", "0.45, -0.25, 0.005]", "blocks[0].position = [0.45, -0.25, 0.005]"),
     ("0.45, 0.25, 0.0115]", "0.45, 0.25, 0.0]", "tasks[0].place_position = [0.45, 0.25, 0.0]"),
     ('type = "sphere"', 'type = "cylinder"', 'obstacles[0].type = "cylinder": expected "sphere"'),
+    (
+        "radius = 0.05",
+        "radius = 0.5",
+        "obstacles[0].center = [0.4, 0.0, 0.2]: expected an obstacle clear of the blocks: this sphere holds the "
+        "centre of blocks[0] ('b1') at its start position",
+    ),
+    (
+        'type = "sphere"\ncenter = [0.4, 0.0, 0.2]\nradius = 0.05',
+        'type = "box"\ncenter = [0.45, 0.25, 0.0]\nsize = [0.2, 0.2, 0.2]',
+        "this box holds the centre of tasks[0].place_position (block 'b1')",
+    ),
     ('type = "sphere"', 'type = "box"', "obstacles[0].radius: unknown key"),
     ('type = "sphere"\n', "", "obstacles[0].type is missing"),
     (

@@ -4,7 +4,7 @@ import numpy as np
 
 from jaxgrasp.scene.fields import Fields, closest, scene_label
 from jaxgrasp.scene.rotations import matrix_from_quat
-from jaxgrasp.scene.types import Scene
+from jaxgrasp.scene.types import BoxObstacle, Scene, SphereObstacle
 
 # Below-table tolerance (m), so that a block resting on the table with rounded numbers passes.
 TABLE_TOLERANCE = 1e-6
@@ -44,6 +44,7 @@ def check_references(scene: Scene) -> None:
                 task.grasp_guess.tolist(),
                 f"x, y on the block: |x| <= {half[0]:g}, |y| <= {half[1]:g}",
             )
+    _check_obstacles_clear(scene, fields)
     if scene.table is None:
         return
     height = scene.table.height
@@ -61,3 +62,28 @@ def check_references(scene: Scene) -> None:
                 f"a pose above the table (the block's lowest corner is at z = {lowest:.6g}, "
                 f"below table.height = {height:g})",
             )
+
+
+def obstacle_contains(obstacle: SphereObstacle | BoxObstacle, point: np.ndarray) -> bool:
+    """Whether `point` lies strictly inside `obstacle`."""
+    if isinstance(obstacle, SphereObstacle):
+        return bool(np.linalg.norm(point - obstacle.center) < obstacle.radius)
+    local = matrix_from_quat(obstacle.quat).T @ (point - obstacle.center)
+    return bool(np.all(np.abs(local) < 0.5 * obstacle.size))
+
+
+def _check_obstacles_clear(scene: Scene, fields: Fields) -> None:
+    """No obstacle may hold a block's centre where the block starts or is placed: no plan could pick or place it
+    there (a typo in a centre or radius, or a radius given as a diameter, say)."""
+    points = [(f"blocks[{i}] ({b.name!r}) at its start position", b.position) for i, b in enumerate(scene.blocks)]
+    points += [(f"tasks[{i}].place_position (block {t.block!r})", t.place_position) for i, t in enumerate(scene.tasks)]
+    for k, obstacle in enumerate(scene.obstacles):
+        for what, point in points:
+            if obstacle_contains(obstacle, point):
+                shape = "sphere" if isinstance(obstacle, SphereObstacle) else "box"
+                raise fields.error(
+                    f"obstacles[{k}].center",
+                    obstacle.center.tolist(),
+                    f"an obstacle clear of the blocks: this {shape} holds the centre of {what}, "
+                    f"{np.round(point, 4).tolist()}; move or shrink the obstacle, or the block",
+                )

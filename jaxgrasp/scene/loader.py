@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxgrasp.errors import SceneError
-from jaxgrasp.scene.checks import check_references
+from jaxgrasp.scene.checks import check_references, obstacle_contains
 from jaxgrasp.scene.fields import Fields, closest, scene_label, show
 from jaxgrasp.scene.obstacles import box_covering_spheres
 from jaxgrasp.scene.timeline import MAX_STEPS, check_timeline
@@ -135,8 +135,9 @@ def scene_from_dict(data: dict, source: str | Path | None = None) -> Scene:
 
 
 def check_arms(scene: Scene) -> None:
-    """Raise SceneError unless every task arm and handover arm is an arm of the scene's robot, and each block's
-    pick and place positions lie within reach of the arm that picks or places it."""
+    """Raise SceneError unless every task arm and handover arm is an arm of the scene's robot, no obstacle holds
+    an arm's first joint, and each block's pick and place positions lie within reach of the arm that picks or
+    places it."""
     from jaxgrasp.robots import load_robot  # imported here: robot models pull in MuJoCo
 
     robot = load_robot(scene.robot)
@@ -149,6 +150,16 @@ def check_arms(scene: Scene) -> None:
             if arm not in arm_names:
                 expected = f"an arm of robot {show(scene.robot)}: {', '.join(arm_names)}"
                 raise fields.error(path, arm, expected + closest(arm, arm_names))
+    for k, obstacle in enumerate(scene.obstacles):
+        for arm_name in arm_names:
+            base = np.asarray(robot.arm(arm_name).base)
+            if obstacle_contains(obstacle, base):
+                raise fields.error(
+                    f"obstacles[{k}].center",
+                    obstacle.center.tolist(),
+                    f"an obstacle clear of the robot: it holds the first joint of arm {arm_name!r} at "
+                    f"{np.round(base, 3).tolist()}; move or shrink the obstacle",
+                )
     blocks = {block.name: block for block in scene.blocks}
     for i, task in enumerate(scene.tasks):
         block = blocks[task.block]
