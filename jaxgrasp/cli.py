@@ -144,7 +144,23 @@ def _plan(args) -> int:
 
     for path in write_plan_outputs(result, scene, out, render=not args.no_render):
         print(f"wrote {path}")
-    return 0
+    return _plan_exit_code(result)
+
+
+def _plan_exit_code(result) -> int:
+    """0 for a plan a robot can run; 1 for one written only to be looked at (IK off target or in collision)."""
+    from .planner.result import IK_ANGLE_TOLERANCE_DEG, IK_POSITION_TOLERANCE_MM, PENETRATION_TOLERANCE_M
+
+    if result.feasible:
+        return 0
+    print(
+        f"jaxgrasp: the plan is not feasible: IK up to {result.ik_position_error_mm.max():.3f} mm / "
+        f"{result.ik_angle_error_deg.max():.3f} deg (at most {IK_POSITION_TOLERANCE_MM:g} mm / "
+        f"{IK_ANGLE_TOLERANCE_DEG:g} deg), min clearance {1e3 * result.min_clearance:.2f} mm (at least "
+        f"{-1e3 * PENETRATION_TOLERANCE_M:g} mm); written for inspection, exit code 1",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def _render(args) -> int:

@@ -334,3 +334,21 @@ def test_bench_resume_refuses_a_results_file_it_did_not_write(capsys, tmp_path, 
     assert main(command) == 2
     assert message in _error_line(capsys)
     assert content is None or results.read_text() == content  # left as it was
+
+
+@pytest.mark.parametrize(
+    "fields, code",
+    [
+        ({}, 0),
+        (dict(status="max_iterations", solver_status="max_iterations"), 0),  # stopped early, still runnable
+        (dict(status="infeasible", ik_position_error_mm=[0.0, 2.5]), 1),
+        (dict(status="infeasible", clearance=[0.01] * 8 + [-0.003]), 1),
+    ],
+)
+def test_plan_exits_with_1_when_the_plan_it_wrote_is_not_feasible(capsys, tmp_path, fields, code):
+    from jaxgrasp import PlanResult
+    from jaxgrasp.cli import _plan_exit_code
+
+    assert _plan_exit_code(PlanResult.load_json(_saved_plan(tmp_path, **fields))) == code
+    err = capsys.readouterr().err
+    assert ("the plan is not feasible" in err) == (code == 1)
