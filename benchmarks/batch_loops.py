@@ -2,8 +2,9 @@
 
 Every (loop, K) batch is compiled first, several at once in threads (the compiles take minutes on a GPU and
 overlap well), then the batches are solved one after the other, each `--repeats` times, so no timed solve
-shares the device with a compile or another solve. Prints one line per batch and, with `--out`, writes the rows
-as JSON.
+shares the device with a compile or another solve. Prints one line per batch, with the device memory XLA
+assigns its program, and, with `--out`, writes the rows as JSON. `--repeats 0` only compiles: the memory of
+each K, to size a batch before a device is at hand.
 
     python3 benchmarks/batch_loops.py --platform gpu --dtype float32 --starts 1 64 1024 --loops flat nested
 """
@@ -36,7 +37,10 @@ def main() -> None:
         "--system-quorum", type=float, default=0.0, help="flat loop: waiting share before top-level systems run"
     )
     parser.add_argument("--line-search-trials", type=int, default=None, help="top level (default: the device's)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed solves per batch (the median is reported)")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="timed solves per batch (the median is reported); 0: compile only"
+    )
+    parser.add_argument("--motion-solver", choices=("banded", "dense"), default=None, help="default: the device's")
     parser.add_argument(
         "--chunk", type=int, default=None, help="starts solved together per device; 0: all (default: the device's)"
     )
@@ -51,7 +55,7 @@ def main() -> None:
     import numpy as np
 
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
-    from jaxgrasp.planner.batch import compile_starts, solve_starts
+    from jaxgrasp.planner.batch import compile_starts, solve_starts, starts_memory
     from jaxgrasp.scene import with_steps
 
     (scene,) = load_suite([args.scene], 0, args.steps)
@@ -66,6 +70,7 @@ def main() -> None:
                 tuple(args.starts),
                 max_iterations=args.max_iterations,
                 line_search_trials=args.line_search_trials,
+                motion_solver=args.motion_solver,
                 batch_loop=loop,
             ),
         )
@@ -88,6 +93,19 @@ def main() -> None:
             zip(batches, pool.map(lambda b: compile_starts(problems[b[0]], b[1], chunk=chunk), batches), strict=True)
         )
     print(f"compiled {len(batches)} batches in {time.perf_counter() - t0:.0f} s", flush=True)
+    memory = {(loop, k): starts_memory(problems[loop], k, chunk=chunk) for loop, k in batches}  # compiled above
+    for loop, k in batches:
+        m = memory[loop, k]
+        print(
+            f"{loop} K={k}: device memory {m['temp'] / 2**20:.1f} MiB temporaries, "
+            f"{(m['argument'] + m['output']) / 2**20:.2f} MiB arguments and outputs",
+            flush=True,
+        )
+    if args.repeats == 0:
+        if args.out:
+            rows = [dict(loop=loop, K=k, compile_s=compile_s[loop, k], memory=memory[loop, k]) for loop, k in batches]
+            Path(args.out).write_text(json.dumps(rows, indent=1))
+        return
     rows = []
     for loop, k in batches:
         runs = [solve_starts(problems[loop], k, chunk=chunk) for _ in range(args.repeats)]
@@ -99,6 +117,7 @@ def main() -> None:
             wall_s=statistics.median(walls),
             walls_s=walls,
             compile_s=compile_s[loop, k],
+            memory=memory[loop, k],
             successes=int(out.success.sum()),
             iterations_median=float(np.median(out.iterations)),
             iterations_max=int(out.iterations.max()),

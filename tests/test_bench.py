@@ -265,3 +265,32 @@ def test_float32_tolerances_sit_above_the_rounding_floor():
     # Gradient-norm floors measured in float32 at n = 8 (the float64 optimum rounded): motion 3.6e-3, pose 2.9e-2.
     assert 3.6e-3 < w32.tol_motion < 0.1 and 2.9e-2 < w32.tol_pose < 1.0
     assert w32.tol_grasp == w.tol_grasp
+
+
+def test_starts_memory_reads_the_batch_program_the_bench_compiled(args, unsharded):
+    from jaxgrasp.planner import aot
+    from jaxgrasp.planner.batch import starts_memory
+
+    scenes = load_suite(args[2:4], seed=0, steps=8)
+    pad_to = max(len(scene.obstacle_spheres()) for scene in scenes)
+    problem = runner.bench_problem(pad_obstacles(scenes[0], pad_to), runner.BenchSettings((K,), max_iterations=2))
+    programs = len(aot._EXECUTABLES)
+    memory = starts_memory(problem, K, devices=jax.devices()[:K])
+    assert len(aot._EXECUTABLES) == programs  # the bench's own program, not a new one
+    assert set(memory) == {"argument", "output", "temp", "generated_code"}
+    trajectories = K * (8 + 1) * 6 * np.dtype(jax.numpy.result_type(float)).itemsize
+    assert memory["argument"] >= trajectories  # the K starts' motion guesses go in
+    assert memory["temp"] > memory["argument"]  # the loops' carries: Newton systems of every start
+
+
+def test_a_batch_too_large_for_the_device_says_how_many_starts_fit():
+    from jaxgrasp.planner.memory import too_large
+
+    mib, gib = 2**20, 2**30
+    error = too_large(4096 * 25 * mib, 79 * gib, 4096, "NVIDIA H100 80GB HBM3", "pass --chunk {fitting} at most")
+    assert str(error) == (
+        "4096 starts at once need 100.0 GiB of device memory (25.0 MiB each), but the NVIDIA H100 80GB HBM3 has "
+        "79.0 GiB free: pass --chunk 2912 at most"
+    )
+    assert too_large(1024 * 25 * mib, 79 * gib, 1024, "NVIDIA H100", "{fitting}") is None
+    assert too_large(10**15, None, 1, "cpu", "{fitting}") is None  # a CPU keeps no limit: the OS pages

@@ -21,6 +21,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .aot import compiled
+from .memory import check_fits
 from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
 from .screening import Screening, solve_screened, top_steps
@@ -132,8 +133,19 @@ def _cold(problem: PlanningProblem, guesses, offsets):
 def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
     """`start` solved sharded over `devices` with the top level capped at `cap` iterations (None: the options'
     cap; traced, so both screening rounds of a shape share a program): a thunk that runs the compiled program and
-    returns the real starts' numpy outputs, and the seconds compiling took (0 if cached). The starts are padded up
-    to a multiple of the device count with copies of the first."""
+    returns the real starts' numpy outputs, and the seconds compiling took (0 if cached)."""
+    executable, args, compile_s = _program(problem, cap, devices, chunk, start)
+    k = start[0].shape[0]
+
+    def solve():
+        return jax.tree.map(lambda a: np.asarray(a)[:k], jax.block_until_ready(executable(*args)))
+
+    return solve, compile_s
+
+
+def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start):
+    """The compiled sharded solve, its device arguments and the seconds compiling took (0 if cached). The starts
+    are padded up to a multiple of the device count with copies of the first."""
     x_top0, x_pose0, x_motion0, offsets, warm = start
     mesh = Mesh(np.array(devices), (AXIS,))
     k = x_top0.shape[0]
@@ -153,11 +165,23 @@ def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
     )
     static = (problem.levels, problem.static_options, mesh, chunk)
     executable, compile_s = compiled(_sharded_solve, static, args)
+    shard = padded // len(devices)
+    fix = "pass a smaller --chunk (solve_starts' chunk: starts solved together per device), {fitting} at most"
+    check_fits(executable, devices[0], shard if chunk is None else min(chunk, shard), fix)
+    return executable, args, compile_s
 
-    def solve():
-        return jax.tree.map(lambda a: np.asarray(a)[:k], jax.block_until_ready(executable(*args)))
 
-    return solve, compile_s
+def starts_memory(
+    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None | str = "auto"
+) -> dict[str, int]:
+    """Bytes per device that XLA's buffer assignment gives `solve_starts`' program (compiled if not yet):
+    arguments, outputs, temporaries (the loops' carries and every intermediate) and generated code."""
+    devices, chunk = _devices_and_chunk(starts, devices, chunk)
+    guesses, offsets = problem.start_guesses(starts)
+    executable = _program(problem, None, devices, chunk, _cold(problem, guesses, offsets))[0]
+    stats = executable.memory_analysis()
+    names = ("argument", "output", "temp", "generated_code")
+    return {name: int(getattr(stats, f"{name}_size_in_bytes")) for name in names}
 
 
 def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, *starts):

@@ -30,6 +30,7 @@ from .inputs import (
 )
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
+from .memory import check_fits
 from .options import PlanOptions, Weights, solver_options
 from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
@@ -198,6 +199,8 @@ class PlanningProblem:
         run = (jnp.bool_(start[4]), top_steps(self.static_options, cap))
         static = (self.levels, self.static_options, None)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups[0], *run))
+        fix = "solve at most {fitting} starts at a time on this device"
+        check_fits(executable, jax.devices()[0], groups[0][0].shape[0], fix)
         return lambda: join_groups([executable(*shared, *g, *run) for g in groups], k), compile_s
 
     def _checked_warm(self, warm) -> PlanResult | None:

@@ -1,0 +1,51 @@
+"""Whether a compiled batch of starts fits its device's memory, checked before it runs.
+
+Every start solved together carries its own Newton systems and sphere-pair Jacobians through the loops (about
+25 MiB per start for the UR5 at n = 32 in float32, flat loop, 8 line-search trials), so a batch of thousands
+of starts can outgrow an accelerator. Without this check such a batch ends in an allocator failure deep in
+the run; with it, one JaxgraspError says how many starts fit.
+"""
+
+from __future__ import annotations
+
+from ..errors import JaxgraspError
+
+# Of the device's free memory, the share a batch may plan to use: buffer assignment is an estimate, and the
+# allocator fragments.
+USABLE_SHARE = 0.9
+
+
+def program_bytes(executable) -> int:
+    """Device bytes XLA's buffer assignment gives a compiled program: arguments, outputs and temporaries."""
+    stats = executable.memory_analysis()
+    return int(stats.argument_size_in_bytes + stats.output_size_in_bytes + stats.temp_size_in_bytes)
+
+
+def free_bytes(device) -> int | None:
+    """Bytes the device's allocator can still hand out; None where it keeps no limit (a CPU: the OS pages)."""
+    stats = device.memory_stats()
+    if not stats or "bytes_limit" not in stats:
+        return None
+    return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
+
+
+def too_large(need: int, free: int | None, together: int, device_kind: str, fix: str) -> JaxgraspError | None:
+    """The error for `together` starts needing `need` bytes where `free` are free (None: no limit), or None.
+
+    `fix` names the remedy; `{fitting}` in it becomes the number of starts that fit at once.
+    """
+    if free is None or need <= USABLE_SHARE * free:
+        return None
+    per_start = need / together
+    fitting = max(1, int(USABLE_SHARE * free // per_start))
+    return JaxgraspError(
+        f"{together} starts at once need {need / 2**30:.1f} GiB of device memory ({per_start / 2**20:.1f} MiB "
+        f"each), but the {device_kind} has {free / 2**30:.1f} GiB free: {fix.format(fitting=fitting)}"
+    )
+
+
+def check_fits(executable, device, together: int, fix: str) -> None:
+    """Raise `too_large`'s error if the compiled batch of `together` starts would not fit on `device`."""
+    error = too_large(program_bytes(executable), free_bytes(device), together, device.device_kind, fix)
+    if error is not None:
+        raise error
