@@ -46,6 +46,9 @@ def too_large(need: int, free: int | None, together: int, device_kind: str, fix:
 
 def check_fits(executable, device, together: int, fix: str) -> None:
     """Raise `too_large`'s error if the compiled batch of `together` starts would not fit on `device`."""
-    error = too_large(program_bytes(executable), free_bytes(device), together, device.device_kind, fix)
+    free = free_bytes(device)
+    if free is None:  # before reading the program's sizes: nothing to compare them with
+        return
+    error = too_large(program_bytes(executable), free, together, device.device_kind, fix)
     if error is not None:
         raise error
