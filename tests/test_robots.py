@@ -270,6 +270,7 @@ def test_minimal_mjcf_loads(tmp_path):
     assert robot.name == "tiny" and robot.dof == 1 and robot.num_spheres == 1
     p = _fk(robot, jnp.array([0.5]))[3]
     np.testing.assert_allclose(p, [[0.1 * math.cos(0.5), 0.1 * math.sin(0.5), 0.0]], atol=1e-15)
+    assert robot.arms[0].reach == pytest.approx(0.1)  # a hinge keeps the TCP 0.1 m from its anchor
 
 
 @pytest.mark.parametrize(
