@@ -235,9 +235,10 @@ def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():
 
 
 def test_out_of_reach_target_is_infeasible_not_an_exception():
-    # 1.29 m from the shoulder: past the arm's reach (about 1.06 m to the TCP), inside the bound that
-    # `check_arms` refuses beyond (1.37 m plus the block), so only the solve can tell.
-    result = PlanningProblem(ur5_scene(place=(1.25, 0.3))).solve()
+    # 1.114 m from the first joint: inside the bound that `check_arms` refuses beyond (the TCP's 1.057 m reach
+    # plus the block's half diagonal, 1.118 m), past what the arm reaches with the gripper pointing down (a block
+    # at 1.04 m is still reached), so only the solve can tell.
+    result = PlanningProblem(ur5_scene(place=(1.07, 0.3))).solve()
     assert result.status == "infeasible"
     assert np.all(np.isfinite(result.trajectory))
     assert result.ik_position_error_mm.max() > 1.0

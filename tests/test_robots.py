@@ -311,7 +311,7 @@ def test_reach_bounds_the_tcp_distance_over_random_configurations(name):
             mujoco.mj_kinematics(model, data)
             distances.append(np.linalg.norm(data.site_xpos[arm.tcp_site] - np.asarray(arm.base)))
         assert max(distances) <= arm.reach + 1e-9
-        assert max(distances) > 0.6 * arm.reach  # a bound, but not a vacuous one
+        assert max(distances) > 0.9 * arm.reach  # a bound, and a tight one
 
 
 _URDF = """<robot name="toy">

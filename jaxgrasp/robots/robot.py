@@ -175,22 +175,55 @@ def _joint_hops(parent: Sequence[int], body_has_joint: Sequence[bool], a: int, b
 def _reach_bound(
     model: mujoco.MjModel, data: mujoco.MjData, joint_ids: Sequence[int], tcp: int
 ) -> tuple[tuple[float, float, float], float]:
-    """(first joint's anchor, bound on the TCP's distance from it) of a hinge chain, from kinematics `data`.
+    """(a point on the first joint's axis, bound on the TCP's distance from it) of a hinge chain, from the
+    kinematics `data` of one configuration.
 
-    A hinge turns its subtree about an axis through its anchor, so the distance from one joint's anchor to
-    the next one's, and from the last one's to the TCP, is the same in every configuration; their sum bounds
-    the TCP's distance from the first anchor. That holds when the arm's joints are the only ones between the
-    world and the TCP; otherwise the reach is not bounded (inf).
+    A hinge turns its subtree about its axis, so the distance from any point on one joint's axis to any point
+    on the next one's (each carried by its body), and from the last axis to the TCP, is the same in every
+    configuration; by the triangle inequality their sum bounds the TCP's distance from the point on the first
+    axis. Every choice of points gives a valid bound; the points are slid along the axes to make it short
+    (for the UR5, 1.06 m against 1.37 m through the joints' anchors). That holds when the arm's joints are the
+    only ones between the world and the TCP; otherwise the reach is not bounded (inf).
     """
-    base = tuple(float(x) for x in data.xanchor[joint_ids[0]])
     on_path, body = set(), int(model.site_bodyid[tcp])
     while body != 0:
         on_path.update(range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body]))
         body = int(model.body_parentid[body])
+    anchors = np.array([data.xanchor[j] for j in joint_ids])
     if on_path != set(joint_ids):
-        return base, float("inf")
-    points = [data.xanchor[j] for j in joint_ids] + [data.site_xpos[tcp]]
-    return base, float(sum(np.linalg.norm(b - a) for a, b in zip(points, points[1:], strict=False)))
+        return tuple(float(x) for x in anchors[0]), float("inf")
+    axes = np.array([data.xaxis[j] for j in joint_ids])
+    tcp_position = np.array(data.site_xpos[tcp])
+
+    def length(t: np.ndarray) -> float:
+        points = np.vstack([anchors + t[:, None] * axes, tcp_position])
+        return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+    t = _coordinate_descent(length, np.zeros(len(joint_ids)), span=length(np.zeros(len(joint_ids))))
+    return tuple(float(x) for x in anchors[0] + t[0] * axes[0]), length(t)
+
+
+def _coordinate_descent(f, x: np.ndarray, span: float, sweeps: int = 30, steps: int = 40) -> np.ndarray:
+    """A minimiser of the convex `f`, one coordinate at a time by golden-section search within `span`."""
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    x, last = x.copy(), f(x)
+    for _ in range(sweeps):
+        for i in range(len(x)):
+
+            def along(value: float, i: int = i) -> float:
+                return f(np.concatenate([x[:i], [value], x[i + 1 :]]))
+
+            lo, hi = x[i] - span, x[i] + span
+            for _ in range(steps):
+                a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+                lo, hi = (lo, b) if along(a) < along(b) else (a, hi)
+            if along(0.5 * (lo + hi)) < along(x[i]):
+                x[i] = 0.5 * (lo + hi)
+        value = f(x)
+        if last - value < 1e-9 * span:  # a sweep that gains less than a nanometre per metre: done
+            break
+        last = value
+    return x
 
 
 def robot_from_mjmodel(
