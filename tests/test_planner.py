@@ -235,7 +235,7 @@ def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():
 
 
 def test_out_of_reach_target_is_infeasible_not_an_exception():
-    # 1.114 m from the first joint: inside the bound that `check_arms` refuses beyond (the TCP's 1.057 m reach
+    # 1.114 m from the arm's base: inside the bound that `check_arms` refuses beyond (the TCP's 1.057 m reach
     # plus the block's half diagonal, 1.118 m), past what the arm reaches with the gripper pointing down (a block
     # at 1.04 m is still reached), so only the solve can tell.
     result = PlanningProblem(ur5_scene(place=(1.07, 0.3))).solve()

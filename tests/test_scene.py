@@ -139,7 +139,7 @@ def test_a_target_out_of_reach_is_refused_with_its_distance(tmp_path):
         load_scene(path)
     assert str(error.value).startswith(
         f"{path}: tasks[0].place_position = [450.0, 250.0, 11.5]: expected a position within reach of arm 'arm' "
-        "(for tasks[0]): it is 515 m from the arm's first joint"
+        "(for tasks[0]): it is 515 m from the arm's base on its first joint's axis"
     )
 
 
@@ -148,7 +148,7 @@ def test_an_obstacle_around_the_robot_base_is_refused(tmp_path):
     path = _write(tmp_path, BASE.replace("center = [0.4, 0.0, 0.2]", "center = [0.0, 0.0, 0.1]"))
     with pytest.raises(SceneError) as error:
         load_scene(path)
-    assert "obstacles[0].center = [0.0, 0.0, 0.1]: expected an obstacle clear of the robot: it holds the first " in (
+    assert "obstacles[0].center = [0.0, 0.0, 0.1]: expected an obstacle clear of the robot: it holds the base of " in (
         str(error.value)
     )
 

@@ -47,7 +47,7 @@ class Arm:
     chain_bodies: tuple[int, ...]
     """Every body whose pose depends on this arm's joints."""
     base: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """World position of the first joint's anchor, which no arm joint moves."""
+    """A point on the first joint's axis (world), which no arm joint moves: where `reach` is measured from."""
     reach: float = float("inf")
     """An upper bound on the TCP's distance from `base` over all configurations (inf: not bounded)."""
 

@@ -157,8 +157,8 @@ def check_arms(scene: Scene) -> None:
                 raise fields.error(
                     f"obstacles[{k}].center",
                     obstacle.center.tolist(),
-                    f"an obstacle clear of the robot: it holds the first joint of arm {arm_name!r} at "
-                    f"{np.round(base, 3).tolist()}; move or shrink the obstacle",
+                    f"an obstacle clear of the robot: it holds the base of arm {arm_name!r} (on its first joint's "
+                    f"axis) at {np.round(base, 3).tolist()}; move or shrink the obstacle",
                 )
     blocks = {block.name: block for block in scene.blocks}
     for i, task in enumerate(scene.tasks):
@@ -177,8 +177,8 @@ def check_arms(scene: Scene) -> None:
                     path,
                     position.tolist(),
                     f"a position within reach of arm {arm_name!r} (for tasks[{i}]): it is {distance:.3g} m from the "
-                    f"arm's first joint at {np.round(arm.base, 3).tolist()}, and the arm reaches at most "
-                    f"{arm.reach:.3g} m, plus {to_centre:.3g} m to the block's centre (positions are in metres)",
+                    f"arm's base on its first joint's axis at {np.round(arm.base, 3).tolist()}, and the arm reaches "
+                    f"at most {arm.reach:.4g} m, plus {to_centre:.3g} m to the block's centre (positions in metres)",
                 )
 
 
