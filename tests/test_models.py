@@ -330,6 +330,24 @@ def test_mjcf_from_urdf_chain_spheres_and_continuous_joint(tmp_path):
     assert z[0] == 0 and z[-1] == pytest.approx(0.3) and np.diff(z).max() <= model.geom_size[link1, 0].min()
 
 
+_FINGER = """<link name="tool"/>
+  <joint name="finger_joint" type="prismatic">
+    <parent link="tool"/><child link="finger"/><origin xyz="0 0 0.05"/><axis xyz="0 1 0"/>
+    <limit lower="0" upper="0.02" effort="1" velocity="1"/>
+  </joint>
+  <link name="finger"/>"""
+
+
+def test_mjcf_from_urdf_keeps_a_prismatic_finger_out_of_the_arm(tmp_path):
+    path = tmp_path / "toy.urdf"
+    path.write_text(_toy_urdf().replace('<link name="tool"/>', _FINGER))
+    model = mujoco.MjModel.from_xml_string(mjcf_from_urdf(path))  # the finger is deeper, but the TCP stays above it
+    assert _arms(model) == {"arm": {"joints": "j1 j2", "tcp": "tcp", "gripper": "tool"}}
+    assert model.jnt_type[model.joint("finger_joint").id] == mujoco.mjtJoint.mjJNT_SLIDE
+    with pytest.raises(RobotError, match="tcp_link 'finger' lies below prismatic joint 'finger_joint'"):
+        mjcf_from_urdf(path, tcp_link="finger")
+
+
 @pytest.mark.parametrize(
     "content, tcp_link, message",
     [

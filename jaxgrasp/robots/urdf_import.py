@@ -135,8 +135,9 @@ def mjcf_from_urdf(path: str | os.PathLike, tcp_link: str | None = None) -> str:
 
     Args:
         path: a URDF file; meshes are not read.
-        tcp_link: the link that carries the TCP site and is the gripper body; default the deepest
-            leaf link (the first in file order on ties). The site takes that link's axes.
+        tcp_link: the link that carries the TCP site and is the gripper body; default the deepest link
+            with no prismatic joint between it and the root (the first in file order on ties), so that a
+            gripper's finger joints stay fingers. The site takes that link's axes.
 
     Returns:
         MJCF text for `mujoco.MjModel.from_xml_string`, with a `home` keyframe at the zero
@@ -162,16 +163,25 @@ def mjcf_from_urdf(path: str | os.PathLike, tcp_link: str | None = None) -> str:
     if len(roots) != 1:
         raise RobotError(f"{path}: the links must form one tree, found roots {roots}")
 
-    depth, stack = {roots[0]: 0}, [roots[0]]
+    # Depth from the root, and the first prismatic joint on the way (arm joints are revolute; a prismatic joint
+    # is a finger, below the TCP).
+    depth, slide_above, stack = {roots[0]: 0}, {roots[0]: None}, [roots[0]]
     while stack:
         name = stack.pop()
         for joint in children[name]:
             depth[joint.child] = depth[name] + 1
+            slide_above[joint.child] = slide_above[name] or (joint.name if joint.type == "prismatic" else None)
             stack.append(joint.child)
-    if tcp_link is None:
-        tcp_link = max((name for name in links if not children[name]), key=depth.__getitem__)
+    if tcp_link is None:  # the deepest link above every finger: a gripper's palm rather than one of its fingers
+        candidates = [name for name in links if slide_above[name] is None]
+        tcp_link = max(candidates, key=depth.__getitem__)
     elif tcp_link not in links:
         raise RobotError(f"{path}: tcp_link {tcp_link!r} is not a link; links: {sorted(links)}")
+    elif slide_above[tcp_link] is not None:
+        raise RobotError(
+            f"{path}: tcp_link {tcp_link!r} lies below prismatic joint {slide_above[tcp_link]!r}, and arm joints "
+            "must be revolute; choose a link above the gripper's fingers"
+        )
     arm_joints, name = [], tcp_link
     while name in parent_joint:
         if parent_joint[name].type != "fixed":
