@@ -527,3 +527,12 @@ def test_docs_example_loads():
     scene = scene_from_dict(tomllib.loads(example))
     assert scene.name == "ur5_pick_place" and len(scene.obstacles) == 2
     assert scene.solver == {"max_iterations": 30}
+
+
+def test_a_scene_changed_in_python_is_checked_when_planned():
+    from jaxgrasp.planner.inputs import checked_scene
+
+    scene = load_scene(SCENES[0])
+    swallowed = dataclasses.replace(scene.obstacles[0], center=scene.blocks[0].position)
+    with pytest.raises(SceneError, match=r"obstacles\[0\].center = .*: expected an obstacle clear of the blocks"):
+        checked_scene(dataclasses.replace(scene, obstacles=(swallowed, *scene.obstacles[1:])))

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import JaxgraspError
-from ..scene import Scene, check_arms, load_scene
+from ..scene import Scene, check_arms, check_references, check_timeline, load_scene
 from .options import PlanOptions, check_weights
 from .result import PlanResult
 from .screening import Screening
@@ -41,12 +41,17 @@ def checked_top_starts(x_top0, num_top: int) -> np.ndarray:
 
 
 def checked_scene(scene) -> Scene:
-    """A `Scene` (its arm names and reach checked against its robot) or the path of a scene file, loaded."""
+    """A `Scene`, checked as `load_scene` checks a file (names, references, obstacles clear of the blocks, the
+    timeline, arm names and reach), or the path of a scene file, loaded."""
     if isinstance(scene, str | Path):
         return load_scene(scene)
     if not isinstance(scene, Scene):
         raise JaxgraspError(f"scene: expected a Scene or the path of a scene file, got {type(scene).__name__}")
-    check_arms(scene)  # a Scene built in Python (scene_from_dict) has not met its robot yet
+    # A Scene built in Python has not met its robot yet (scene_from_dict), and one changed with
+    # dataclasses.replace (an obstacle moved, a target changed) has not been checked at all.
+    check_references(scene)
+    check_timeline(scene)
+    check_arms(scene)
     return scene
 
 
