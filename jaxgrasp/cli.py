@@ -20,9 +20,11 @@ def _info(args) -> int:
         f"{robot.num_spheres} collision spheres, {int(robot.self_pairs.shape[0])} self-collision pairs"
     )
     for arm in robot.arms:
+        base = ", ".join(f"{x:+.3f}" for x in arm.base)
         print(
             f"  arm {arm.name!r}: {arm.dof} joints, TCP site {arm.tcp_name!r}, "
-            f"{len(robot.spheres_of_bodies(arm.chain_bodies))} spheres"
+            f"{len(robot.spheres_of_bodies(arm.chain_bodies))} spheres; the TCP stays within {arm.reach:.3f} m of "
+            f"[{base}] m"
         )
         for name, j in zip(arm.joint_names, arm.q_indices, strict=True):
             print(f"    {name:24s} [{float(robot.q_min[j]):+.3f}, {float(robot.q_max[j]):+.3f}] rad")

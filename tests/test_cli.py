@@ -58,6 +58,7 @@ def test_info_ur5(capsys):
     out = capsys.readouterr().out
     assert out.startswith("robot ur5: 1 arm(s), 6 planning joints")
     assert "arm 'arm': 6 joints" in out
+    assert "the TCP stays within 1.057 m of [+0.000, +0.000, +0.089] m" in out  # Arm.reach from Arm.base
     joint_lines = [line.split()[0] for line in out.splitlines() if line.endswith(" rad")]
     assert tuple(joint_lines) == UR5_JOINTS
     assert "[-6.283, +6.283] rad" in out  # the shoulder pan range of the MJCF
