@@ -341,6 +341,18 @@ SCREEN_HELP = (
 )
 
 
+def _screen_values_attached(argv: list[str]) -> list[str]:
+    """`--screen -1:2` as `--screen=-1:2`: argparse reads a value starting with '-' as an option and says only
+    "expected one argument", where `Screening.parse` names what is wrong with it."""
+    out = []
+    for token in argv:
+        if out and out[-1] == "--screen" and token.startswith("-") and ":" in token:
+            out[-1] = f"--screen={token}"
+        else:
+            out.append(token)
+    return out
+
+
 class _Parser(argparse.ArgumentParser):
     """Argument errors as one line and exit code 2, like every other user error."""
 
@@ -419,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_screen_values_attached(sys.argv[1:] if argv is None else argv))
     try:
         return args.run(args)
     except JaxgraspError as err:

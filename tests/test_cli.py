@@ -264,11 +264,12 @@ def test_exact_hessian_plans_skip_the_persistent_cache_on_a_cpu(capsys, tmp_path
     assert "persistent compilation cache is off" in capsys.readouterr().err
 
 
-def test_plan_rejects_a_bad_screening_before_planning(capsys, tmp_path):
+@pytest.mark.parametrize("screen", ["2-1", "-1:2"])
+def test_plan_rejects_a_bad_screening_before_planning(capsys, tmp_path, screen):
     scene = str(SCENES[0])
-    assert main(["plan", scene, "--starts", "8", "--screen", "2-1", "--out", str(tmp_path / "out")]) == 2
+    assert main(["plan", scene, "--starts", "8", "--screen", screen, "--out", str(tmp_path / "out")]) == 2
     assert _error_line(capsys) == (
-        "jaxgrasp: error: --screen '2-1': expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)"
+        f"jaxgrasp: error: --screen '{screen}': expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)"
     )
     assert not (tmp_path / "out").exists()
 
