@@ -94,11 +94,16 @@ def _plan(args) -> int:
 
     from .planner.options import MAX_ITERATIONS
 
-    _check_ranges(("--starts", args.starts, 1, None), ("--max-iterations", args.max_iterations, 1, MAX_ITERATIONS))
+    _check_ranges(
+        ("--starts", args.starts, 1, None),
+        ("--max-iterations", args.max_iterations, 1, MAX_ITERATIONS),
+        ("--seed", args.seed, 0, 2**31 - 1),
+    )
     screen = _screening(args.screen)
     out = _output_folder(args.out)
     import jax
 
+    _select_platform(jax, args.platform)
     if args.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
     from .planner import PlanningProblem, solver_options
@@ -110,6 +115,8 @@ def _plan(args) -> int:
     options = solver_options(scene)
     if args.max_iterations is not None:
         options = dataclasses.replace(options, max_iterations=args.max_iterations)
+    if args.seed is not None:
+        options = dataclasses.replace(options, seed=args.seed)
     _compilation_cache(jax, options.exact_hessian)
     if options.exact_hessian:
         _warn_memory_maps(jax)
@@ -274,6 +281,23 @@ def _host_devices(jax, requested: int | None) -> None:
             ) from None
 
 
+def _select_platform(jax, platform: str | None) -> None:
+    """JAX on `platform` ("cpu", "gpu"; None: JAX's choice), or one error saying what JAX found instead.
+
+    Before anything touches a JAX backend: the platform cannot change once one has started."""
+    if platform is not None:
+        jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[platform])
+    try:
+        found = jax.devices()[0].platform
+    except Exception as err:  # a backend that fails to start raises RuntimeError or a bare AssertionError
+        found = f"none, {type(err).__name__}{': ' + str(err).splitlines()[0] if str(err) else ''}"
+    if platform is not None and found != platform:
+        raise JaxgraspError(
+            f"--platform {platform}: JAX has no {platform} device (found: {found}); for a GPU install "
+            '"jax[cuda12]" on a machine with an NVIDIA GPU, or use --platform cpu'
+        )
+
+
 def _bench(args) -> int:
     from .planner.options import MAX_ITERATIONS, MAX_LINE_SEARCH_TRIALS
     from .scene.timeline import MAX_STEPS
@@ -294,17 +318,7 @@ def _bench(args) -> int:
 
     # Before anything touches a JAX backend (loading a robot does): the CPU devices, the platform, the precision.
     _host_devices(jax, args.host_devices)
-    if args.platform is not None:
-        jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
-    try:
-        found = jax.devices()[0].platform
-    except Exception as err:  # a backend that fails to start raises RuntimeError or a bare AssertionError
-        found = f"none, {type(err).__name__}{': ' + str(err).splitlines()[0] if str(err) else ''}"
-    if args.platform is not None and found != args.platform:
-        raise JaxgraspError(
-            f"--platform {args.platform}: JAX has no {args.platform} device (found: {found}); for a GPU install "
-            '"jax[cuda12]" on a machine with an NVIDIA GPU, or use --platform cpu'
-        )
+    _select_platform(jax, args.platform)
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     from .bench import BenchSettings, load_suite, run_bench
     from .bench.suite import DEFAULT_SPECS
@@ -375,7 +389,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--starts", type=int, default=1, help="multi-start: initial guesses solved at once")
     p.add_argument("--steps", type=int, default=None, help="override the scene's number of time steps")
     p.add_argument("--max-iterations", type=int, default=None, help="top-level Newton iterations at most")
+    p.add_argument("--seed", type=int, default=None, help="multi-start perturbations (default: the scene's, else 0)")
     p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
+    p.add_argument("--platform", choices=("cpu", "gpu"), default=None, help="default: JAX's choice")
     p.add_argument("--no-render", action="store_true", help="skip the MuJoCo pictures")
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_plan)

@@ -215,9 +215,11 @@ def test_host_devices_once_jax_has_started_exit_2_with_one_line(capsys, tmp_path
 
 
 @pytest.mark.skipif(any(d.platform == "gpu" for d in jax.devices()), reason="a GPU is present")
-def test_missing_gpu_exits_2_with_one_line(tmp_path):
+@pytest.mark.parametrize("command", [["bench", "--scenes", "random:1"], ["plan", str(SCENES / "ur5_pick_place.toml")]])
+def test_missing_gpu_exits_2_with_one_line(tmp_path, command):
+    out = tmp_path / "out"
     proc = subprocess.run(
-        [*CLI, "bench", "--platform", "gpu", "--scenes", "random:1", "--out", str(tmp_path)],
+        [*CLI, *command, "--platform", "gpu", "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -225,6 +227,7 @@ def test_missing_gpu_exits_2_with_one_line(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.splitlines()) == 1, proc.stderr
     assert proc.stderr.startswith("jaxgrasp: error: --platform gpu: JAX has no gpu device")
+    assert not out.exists()
 
 
 def test_sharded_over_4_devices_matches_one_device(sharded, unsharded):

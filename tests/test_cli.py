@@ -281,6 +281,7 @@ def test_plan_rejects_a_bad_screening_before_planning(capsys, tmp_path, screen):
         ["plan", str(SCENES[0]), "--starts", "-1"],
         ["plan", str(SCENES[0]), "--max-iterations", "-5"],
         ["plan", str(SCENES[0]), "--max-iterations", "100000"],
+        ["plan", str(SCENES[0]), "--seed", "-1"],
         ["bench", "--scenes", "random:1", "--seed", "-1"],
     ],
     ids=lambda c: " ".join(c[-2:]),
@@ -291,6 +292,21 @@ def test_out_of_range_options_are_refused_before_any_work(capsys, tmp_path, comm
     option, value = command[-2:]
     assert _error_line(capsys).startswith(f"jaxgrasp: error: {option} {value}: expected integers ")
     assert not out.exists()
+
+
+def test_plan_passes_seed_and_max_iterations_to_the_problem(tmp_path, monkeypatch):
+    import jaxgrasp.planner
+
+    built = []
+
+    def record(scene, options):  # stands in for the compile and solve, which other tests run
+        built.append(options)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(jaxgrasp.planner, "PlanningProblem", record)
+    command = ["plan", str(SCENES[0]), "--seed", "7", "--max-iterations", "3", "--out", str(tmp_path / "out")]
+    assert main(command) == 130
+    assert (built[0].seed, built[0].max_iterations) == (7, 3)
 
 
 @pytest.mark.parametrize("command", ["plan", "render", "bench"])
