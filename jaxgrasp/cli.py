@@ -290,7 +290,7 @@ def _select_platform(jax, platform: str | None) -> None:
     try:
         found = jax.devices()[0].platform
     except Exception as err:  # a backend that fails to start raises RuntimeError or a bare AssertionError
-        found = f"none, {type(err).__name__}{': ' + str(err).splitlines()[0] if str(err) else ''}"
+        found = f"none: {str(err).splitlines()[0]}" if str(err).strip() else "none"
     if platform is not None and found != platform:
         raise JaxgraspError(
             f"--platform {platform}: JAX has no {platform} device (found: {found}); for a GPU install "
