@@ -21,7 +21,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .aot import compiled
-from .memory import check_fits
+from .memory import check_fits, program_sizes
 from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
 from .screening import Screening, solve_screened, top_steps
@@ -174,14 +174,11 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start):
 def starts_memory(
     problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None | str = "auto"
 ) -> dict[str, int]:
-    """Bytes per device that XLA's buffer assignment gives `solve_starts`' program (compiled if not yet):
-    arguments, outputs, temporaries (the loops' carries and every intermediate) and generated code."""
+    """Bytes per device that XLA's buffer assignment gives `solve_starts`' program (compiled if not yet), as
+    `memory.program_sizes` reads them."""
     devices, chunk = _devices_and_chunk(starts, devices, chunk)
     guesses, offsets = problem.start_guesses(starts)
-    executable = _program(problem, None, devices, chunk, _cold(problem, guesses, offsets))[0]
-    stats = executable.memory_analysis()
-    names = ("argument", "output", "temp", "generated_code")
-    return {name: int(getattr(stats, f"{name}_size_in_bytes")) for name in names}
+    return program_sizes(_program(problem, None, devices, chunk, _cold(problem, guesses, offsets))[0])
 
 
 def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, *starts):

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import JaxgraspError
-from ..scene import Scene, check_arms, check_references, check_timeline, load_scene
+from ..scene import Scene, check_scene, load_scene
 from .options import PlanOptions, check_weights
 from .result import PlanResult
 from .screening import Screening
@@ -49,9 +49,7 @@ def checked_scene(scene) -> Scene:
         raise JaxgraspError(f"scene: expected a Scene or the path of a scene file, got {type(scene).__name__}")
     # A Scene built in Python has not met its robot yet (scene_from_dict), and one changed with
     # dataclasses.replace (an obstacle moved, a target changed) has not been checked at all.
-    check_references(scene)
-    check_timeline(scene)
-    check_arms(scene)
+    check_scene(scene)
     return scene
 
 

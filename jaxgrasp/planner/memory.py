@@ -15,10 +15,19 @@ from ..errors import JaxgraspError
 USABLE_SHARE = 0.9
 
 
-def program_bytes(executable) -> int:
-    """Device bytes XLA's buffer assignment gives a compiled program: arguments, outputs and temporaries."""
+def program_sizes(executable) -> dict[str, int]:
+    """Device bytes XLA's buffer assignment gives a compiled program: arguments, outputs, temporaries (the
+    loops' carries and every intermediate) and generated code."""
     stats = executable.memory_analysis()
-    return int(stats.argument_size_in_bytes + stats.output_size_in_bytes + stats.temp_size_in_bytes)
+    return {
+        name: int(getattr(stats, f"{name}_size_in_bytes")) for name in ("argument", "output", "temp", "generated_code")
+    }
+
+
+def program_bytes(executable) -> int:
+    """Device bytes a compiled program needs while it runs: arguments, outputs and temporaries."""
+    sizes = program_sizes(executable)
+    return sizes["argument"] + sizes["output"] + sizes["temp"]
 
 
 def free_bytes(device) -> int | None:

@@ -4,6 +4,7 @@ from jaxgrasp.scene.checks import check_references as check_references
 from jaxgrasp.scene.horizon import with_steps as with_steps
 from jaxgrasp.scene.loader import BUILTIN_ROBOTS as BUILTIN_ROBOTS
 from jaxgrasp.scene.loader import check_arms as check_arms
+from jaxgrasp.scene.loader import check_scene as check_scene
 from jaxgrasp.scene.loader import load_scene as load_scene
 from jaxgrasp.scene.loader import scene_from_dict as scene_from_dict
 from jaxgrasp.scene.obstacles import box_covering_spheres as box_covering_spheres

@@ -134,9 +134,17 @@ def scene_from_dict(data: dict, source: str | Path | None = None) -> Scene:
     return scene
 
 
+def check_scene(scene: Scene) -> None:
+    """Every check `load_scene` makes of a file's Scene, for a Scene made otherwise (`scene_from_dict` without
+    its robot, `dataclasses.replace`): references, obstacles clear of the blocks, the timeline and the arms."""
+    check_references(scene)
+    check_timeline(scene)
+    check_arms(scene)
+
+
 def check_arms(scene: Scene) -> None:
     """Raise SceneError unless every task arm and handover arm is an arm of the scene's robot, no obstacle holds
-    an arm's first joint, and each block's pick and place positions lie within reach of the arm that picks or
+    an arm's base, and each block's pick and place positions lie within reach of the arm that picks or
     places it."""
     from jaxgrasp.robots import load_robot  # imported here: robot models pull in MuJoCo
 
