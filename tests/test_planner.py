@@ -171,6 +171,16 @@ def test_start_groups_cover_every_start_in_order(group):
     np.testing.assert_array_equal(starts.join_groups([run(*g) for g in groups], 5), COLLATZ_STEPS)
 
 
+@pytest.mark.parametrize("count", [1, 5])
+def test_vmap_starts_is_vmap_and_leaves_one_start_unbatched(count):
+    # A batch of one start is solved by the unbatched function: its while loop keeps a scalar condition (vmap
+    # would make it a reduction over the lanes), which is what spares tracing the batching rules.
+    traced = jax.make_jaxpr(starts.vmap_starts(collatz_steps))(COLLATZ_STARTS[:count])
+    (loop,) = [e for e in traced.jaxpr.eqns if e.primitive.name == "while"]
+    assert (loop.params["cond_jaxpr"].jaxpr.invars[0].aval.shape == ()) == (count == 1)
+    np.testing.assert_array_equal(starts.vmap_starts(collatz_steps)(COLLATZ_STARTS[:count]), COLLATZ_STEPS[:count])
+
+
 def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     # On a GPU the default float32 precision is TF32, too coarse for the Newton systems.
     def scaled_product(scale, a, b):

@@ -42,6 +42,7 @@ from .starts import (
     join_groups,
     map_starts,
     split_groups,
+    vmap_starts,
 )
 
 # rad: standard deviation of a start's mid-trajectory joint offset. With 8 starts on the 20 random UR5 tasks
@@ -346,7 +347,7 @@ def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, 
 
     def group(starts):
         x_top, x_pose, x_motion, offset = starts
-        motion, pose = jax.vmap(lower_start)(x_top, x_pose, x_motion, offset)
+        motion, pose = vmap_starts(lower_start)(x_top, x_pose, x_motion, offset)
         return solve_group(levels, options, arrays, weights, x_top, pose, motion, cap)
 
     return map_starts(group, (x_top0, x_pose0, x_motion0, offsets), chunk)

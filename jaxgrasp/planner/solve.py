@@ -16,6 +16,7 @@ from . import terms
 from .layout import Layout, ProblemArrays
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
+from .starts import vmap_starts
 
 
 class SolveOutput(NamedTuple):
@@ -149,7 +150,7 @@ def solve_group(
     `solve_core`). The same plans either way; only the time differs. `top_steps` as in `solve_core`."""
     if options.batch_loop == "nested":
         one = functools.partial(solve_core, levels, options, arrays, weights, top_steps=top_steps)
-        return jax.vmap(one)(x_top0, x_pose0, x_motion0)
+        return vmap_starts(one)(x_top0, x_pose0, x_motion0)
     problem = levels.problem(options)
     params, tols = (arrays, weights), tolerances(weights)
     sol = solve_flat(problem, x_top0, (x_motion0, x_pose0), params, tols, options.system_quorum, top_steps)

@@ -41,6 +41,24 @@ def default_motion_solver(devices: list) -> str:
     return "banded" if devices[0].platform == "cpu" else "dense"
 
 
+def vmap_starts(fn: Callable) -> Callable:
+    """`jax.vmap(fn)` over the leading axis of its arguments, except that a batch of one start calls `fn` on it
+    directly (the CPU default, `default_chunk`).
+
+    Why: vmap's rule for a while loop traces its body again until it knows which carries are batched, and the
+    solve nests while loops three levels deep (Newton, line search, lower levels), so most of the time tracing
+    a one-start solve went to batching an axis of size 1.
+    """
+    batched = jax.vmap(fn)
+
+    def call(*args):
+        if jax.tree.leaves(args)[0].shape[0] != 1:
+            return batched(*args)
+        return jax.tree.map(lambda a: a[None], fn(*jax.tree.map(lambda a: a[0], args)))
+
+    return call
+
+
 def map_starts(solve_group: Callable[[Any], Any], starts: Any, chunk: int | None) -> Any:
     """`solve_group` (a function of a batch of starts) over the leading axis of the pytree `starts`, `chunk`
     starts at a time (None: all at once); the groups run one after the other."""
