@@ -28,6 +28,7 @@ from jaxgrasp.multilevel import (
     banded_to_dense,
     solve_flat,
 )
+from jaxgrasp.multilevel.newton import newton_minimize
 
 
 def rel_err(a, b) -> float:
@@ -578,6 +579,47 @@ def test_line_search_trials_at_once_take_the_same_steps_as_backtracking_in_turn(
     np.testing.assert_allclose(at_once.xs[1], in_turn.xs[1], rtol=0, atol=1e-12)
     # Every evaluated trial's lower-level work is counted, so the parallel rounds report more of it.
     assert int(at_once.stats.lower_iterations) > int(in_turn.stats.lower_iterations)
+
+
+def test_trials_start_the_lower_levels_at_their_first_order_prediction():
+    # The top level's trials warm-start the level below at x0 + t dx0/dx1 d (its sensitivity along the step):
+    # the same iterates as starting it at the last solution, in fewer lower Newton steps; and where the lower
+    # solution map is linear (the quadratic bilevel) the prediction is exact, so no trial needs a lower step.
+    def bottom(x0, lowers, uppers, params):  # x0*(x1), nonlinear in x1
+        (x1,) = uppers
+        return 0.5 * jnp.sum((x0 - x1) ** 2) + 0.05 * jnp.sum(x0**4)
+
+    def top(x1, lowers, uppers, params):
+        (x0,) = lowers
+        return rosenbrock(x0) + 0.01 * jnp.sum(x1**2)
+
+    problem = MultilevelProblem((Level(bottom), Level(top, options=NewtonOptions(max_steps=60))))
+    start, tols = jnp.array([-1.2, 1.0]), (1e-12, 1e-8)
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def solve(predict: bool):
+        value_fn, system, _ = problem.newton_functions(1, start, (), None, tols)
+        direction = (
+            (lambda x, lowers, d: problem.lowers_direction(1, x, lowers, (), None, tols, d)) if predict else None
+        )
+        return newton_minimize(
+            value_fn, system, start, (jnp.zeros(2),), tols[1], problem.levels[1].options, aux_direction=direction
+        )
+
+    (x_p, _, predicted), (x_l, _, last) = solve(True), solve(False)
+    assert predicted.status == last.status == Status.CONVERGED
+    assert int(predicted.iterations) == int(last.iterations) > 5
+    np.testing.assert_allclose(predicted.history.step_size, last.history.step_size, rtol=0, atol=0)
+    np.testing.assert_allclose(x_p, x_l, rtol=0, atol=1e-9)
+    assert int(predicted.lower_iterations) < 0.8 * int(last.lower_iterations)
+    # The solver's own top level predicts too: it takes the predicted run's steps.
+    sol = jax.jit(problem.solve)(start, (jnp.zeros(2),), None, tols)
+    assert int(sol.stats.lower_iterations) == int(predicted.lower_iterations)
+
+    linear = Q_SOLVE(jnp.ones(Q_N1), Q_WARM, jnp.asarray(Q_C), Q_TOLS)
+    n = int(linear.stats.iterations)
+    assert n >= 1 and int(linear.stats.history.lower_iterations[0]) > 0
+    np.testing.assert_array_equal(linear.stats.history.lower_iterations[1 : n + 1], 0)
 
 
 # -- 10. the flat loop over a batch of starts ----------------------------------------------------

@@ -58,6 +58,7 @@ class _Start(NamedTuple):
 
     x: Any
     lowers: tuple
+    d_lowers: tuple  # the lowers' first-order change along d: the trials' warm starts move along it
     f: jax.Array
     g: Any
     d: Any
@@ -229,8 +230,9 @@ def solve_flat(
 
     def launch_round(s: _Start):
         ts = trial_steps(s.t)
-        x_ts = jax.vmap(lambda t: jax.tree.map(lambda x, d: x + t * d, s.x, s.d))(ts)
-        return jax.vmap(launch, in_axes=(0, None))(x_ts, s.lowers)
+        along = lambda t, a, da: jax.tree.map(lambda x, d: x + t * d, a, da)  # noqa: E731
+        x_ts = jax.vmap(lambda t: along(t, s.x, s.d))(ts)
+        return jax.vmap(launch)(x_ts, jax.vmap(lambda t: along(t, s.lowers, s.d_lowers))(ts))
 
     # -- the top level's line-search decision, once a start's trials are solved -----------------------------
     def decide(s: _Start, lanes: _Lane) -> _Start:
@@ -270,7 +272,7 @@ def solve_flat(
         return _where(accepted, on_accept, _where(exhausted, on_fail, on_retry))
 
     # -- the top level's Newton system at an accepted point ------------------------------------------------
-    def finish_iteration(s: _Start, g_t, d_t, memory_t) -> _Start:
+    def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers) -> _Start:
         gnorm = _norm(g_t)
         it = s.it + 1
         done = gnorm <= tols[top_k]
@@ -290,6 +292,7 @@ def solve_flat(
         return s._replace(
             g=g_t,
             d=d_t,
+            d_lowers=d_lowers,
             memory=memory_t,
             it=it,
             status=status,
@@ -303,9 +306,13 @@ def solve_flat(
 
     def systems(s: _Start):
         if memory_template is None:
-            g, d = top_system(s.x, s.lowers)
-            return g, d, s.memory
-        return top_system(s.x, s.lowers, s.memory)
+            (g, d), memory = top_system(s.x, s.lowers), s.memory
+        else:
+            g, d, memory = top_system(s.x, s.lowers, s.memory)
+        if not top.uses_lower:  # as in `MultilevelProblem.solve_level`: no prediction
+            return g, d, memory, s.d_lowers
+        # The next trials' lower solves start from their first-order prediction.
+        return g, d, memory, problem.lowers_direction(top_k, s.x, s.lowers, (), params, tols, d)
 
     # -- the loop ----------------------------------------------------------------------------------------
     class State(NamedTuple):
@@ -321,6 +328,7 @@ def solve_flat(
         return _Start(
             x0,
             lowers,
+            jax.tree.map(jnp.zeros_like, lowers),
             jnp.asarray(jnp.inf, dtype),
             zeros,
             zeros,
@@ -350,9 +358,11 @@ def solve_flat(
         quorum = jnp.sum(waiting) >= system_quorum * jnp.sum(starts.phase != _DONE)
         run = jnp.any(waiting) & (quorum | ~busy)
         # The top-level systems run only in iterations that need them: the branch is taken at batch level.
-        g, d, memory = jax.lax.cond(run, lambda: jax.vmap(systems)(starts), lambda: (starts.g, starts.d, starts.memory))
+        g, d, memory, d_lowers = jax.lax.cond(
+            run, lambda: jax.vmap(systems)(starts), lambda: (starts.g, starts.d, starts.memory, starts.d_lowers)
+        )
         finished = waiting & run
-        starts = _where_rows(finished, jax.vmap(finish_iteration)(starts, g, d, memory), starts)
+        starts = _where_rows(finished, jax.vmap(finish_iteration)(starts, g, d, memory, d_lowers), starts)
         relaunch = (solved | finished) & (starts.phase == _SEARCH)
         lanes = _where_rows(relaunch, jax.vmap(launch_round)(starts), lanes)
         return State(starts, lanes)

@@ -90,14 +90,9 @@ class MultilevelProblem:
             return level.objective(x, lows, uppers, params), lows, report
 
         def tangent_map(x, lowers):  # d lowers / d x_k as a function of dx (None when there are no lowers)
-            tangent = None
-            if below is not None:
-                zero_uppers = jax.tree.map(jnp.zeros_like, uppers)
-
-                def tangent(dx):  # d lowers / d x_k along dx, at the converged lowers (no re-solve)
-                    return self.lowers_tangent(k, x, lowers, uppers, params, tols, dx, zero_uppers, None)
-
-            return tangent
+            if below is None:
+                return None
+            return lambda dx: self.lowers_direction(k, x, lowers, uppers, params, tols, dx)
 
         if getattr(level.hessian, "exact", False):
 
@@ -123,8 +118,14 @@ class MultilevelProblem:
         level's `max_steps`). Returns (x_k, lowers, stats)."""
         level = self.levels[k]
         value_fn, system, memory0 = self.newton_functions(k, x0, uppers, params, tols)
+        direction = None
+        if k > 0 and level.uses_lower:
+            # Trial points' lower solves start from their first-order prediction, which saves inner steps.
+            def direction(x, lowers, dx):
+                return self.lowers_direction(k, x, lowers, uppers, params, tols, dx)
+
         x, lowers, stats = newton_minimize(
-            value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit
+            value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit, direction
         )
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
@@ -180,6 +181,11 @@ class MultilevelProblem:
         below = self._below_fn(j, tols) if (j > 0 and level.uses_lower) else None
         dx_j = level.hessian.implicit_tangent(level.objective, below, x_j, lows_j, up_j, params, d_up_j, d_params)
         return (*self.lowers_tangent(j, x_j, lows_j, up_j, params, tols, dx_j, d_up_j, d_params), dx_j)
+
+    def lowers_direction(self, k: int, x_k, lowers, uppers, params, tols, dx_k):
+        """d(lowers)/d(x_k) along dx_k at converged `lowers`, with the uppers and params held fixed (no re-solve)."""
+        zero_uppers = jax.tree.map(jnp.zeros_like, uppers)
+        return self.lowers_tangent(k, x_k, lowers, uppers, params, tols, dx_k, zero_uppers, None)
 
     # -- top level ------------------------------------------------------------------------------------
     def solve(self, x_top0, lowers_warm, params, tols, top_steps=None) -> Solution:

@@ -96,6 +96,7 @@ def newton_minimize(
     options: NewtonOptions,
     memory0: Any = None,
     step_limit: jax.Array | None = None,
+    aux_direction: Callable[[Any, Any, Any], Any] | None = None,
 ) -> tuple[Any, Any, NewtonStats]:
     """Minimise `value_fn(x, aux)[0]` from `x0`.
 
@@ -103,6 +104,8 @@ def newton_minimize(
     warm start `aux_warm`); `system_fn(x, aux) -> (g, d)` gives the gradient and a descent direction.
     With `memory0` (e.g. a secant correction's state), `system_fn(x, aux, memory) -> (g, d, memory)` instead,
     and the memory of each accepted iterate is passed to the next.
+    With `aux_direction(x, aux, d)` (the first-order change of `aux` along a step `d`), a trial `x + t d` is
+    evaluated from the warm start `aux + t aux_direction(x, aux, d)` instead of `aux`.
     Stops when ||g|| <= tol, or after `step_limit` iterations (traced, at most `options.max_steps`, which sizes the
     history: one program serves every cap). Returns the minimiser, its `aux`, and statistics with the history.
 
@@ -126,6 +129,7 @@ def newton_minimize(
         lower_iterations: jax.Array
         history: History
         memory: Any
+        d_aux: Any  # the warm start's change along d
 
     state = State(
         x0,
@@ -139,6 +143,7 @@ def newton_minimize(
         jnp.int32(0),
         History(nan, nan, nan, jnp.zeros(size, jnp.int32)),
         () if memory0 is None else memory0,
+        () if aux_direction is None else jax.tree.map(jnp.zeros_like, aux0),
     )
 
     limit = options.max_steps if step_limit is None else jnp.minimum(step_limit, options.max_steps)
@@ -163,7 +168,8 @@ def newton_minimize(
 
         def trial(t):
             x_t = jax.tree.map(lambda x, d: x + t * d, s.x, s.d)
-            f_t, aux_t, report = value_fn(x_t, s.aux)
+            warm = s.aux if aux_direction is None else jax.tree.map(lambda a, da: a + t * da, s.aux, s.d_aux)
+            f_t, aux_t, report = value_fn(x_t, warm)
             ok = jnp.isfinite(f_t) & (f_t <= s.f + options.armijo * t * slope + noise)
             return ok, x_t, f_t, (aux_t, report.ok), report.iterations
 
@@ -192,6 +198,7 @@ def newton_minimize(
             memory_t = ()
         else:
             g_t, d_t, memory_t = system_fn(x_t, aux_t, s.memory)
+        d_aux_t = s.d_aux if aux_direction is None else aux_direction(x_t, aux_t, d_t)
         gnorm = _norm(g_t)
         it = s.it + 1
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
@@ -223,6 +230,7 @@ def newton_minimize(
             s.lower_iterations + iters,
             history,
             keep(memory_t, s.memory),
+            keep(d_aux_t, s.d_aux),
         )
 
     s = jax.lax.while_loop(running, body, state)
