@@ -598,12 +598,20 @@ def test_trials_start_the_lower_levels_at_their_first_order_prediction():
 
     @functools.partial(jax.jit, static_argnums=0)
     def solve(predict: bool):
-        value_fn, system, _ = problem.newton_functions(1, start, (), None, tols)
-        direction = (
-            (lambda x, lowers, d: problem.lowers_direction(1, x, lowers, (), None, tols, d)) if predict else None
-        )
+        value_fn, system, _, predicts = problem.newton_functions(1, start, (), None, tols)
+        assert predicts
+
+        def without_prediction(x, lowers):
+            return system(x, lowers)[:2]
+
         return newton_minimize(
-            value_fn, system, start, (jnp.zeros(2),), tols[1], problem.levels[1].options, aux_direction=direction
+            value_fn,
+            system if predict else without_prediction,
+            start,
+            (jnp.zeros(2),),
+            tols[1],
+            problem.levels[1].options,
+            predicts_aux=predict,
         )
 
     (x_p, _, predicted), (x_l, _, last) = solve(True), solve(False)

@@ -176,7 +176,7 @@ def solve_flat(
     limit = opts.max_steps if top_steps is None else jnp.minimum(top_steps, opts.max_steps)
     trials = opts.line_search_trials
     dtype = jnp.result_type(*jax.tree.leaves(x_top0))
-    _, top_system, memory_template = problem.newton_functions(
+    _, top_system, memory_template, predicts = problem.newton_functions(
         top_k, jax.tree.map(lambda a: a[0], x_top0), (), params, tols
     )
 
@@ -305,14 +305,10 @@ def solve_flat(
         )
 
     def systems(s: _Start):
-        if memory_template is None:
-            (g, d), memory = top_system(s.x, s.lowers), s.memory
-        else:
-            g, d, memory = top_system(s.x, s.lowers, s.memory)
-        if not top.uses_lower:  # as in `MultilevelProblem.solve_level`: no prediction
-            return g, d, memory, s.d_lowers
-        # The next trials' lower solves start from their first-order prediction.
-        return g, d, memory, problem.lowers_direction(top_k, s.x, s.lowers, (), params, tols, d)
+        out = top_system(s.x, s.lowers) if memory_template is None else top_system(s.x, s.lowers, s.memory)
+        memory = s.memory if memory_template is None else out[2]
+        # As in `newton_minimize`: the next trials start their lower solves from the prediction along d.
+        return out[0], out[1], memory, out[-1] if predicts else s.d_lowers
 
     # -- the loop ----------------------------------------------------------------------------------------
     class State(NamedTuple):

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.flatten_util import ravel_pytree
 
 from .newton import LowerReport, NewtonOptions, NewtonStats, Status, newton_minimize
 from .strategies import BandedHessian, BlockDiagonalHessian, DenseHessian, Objective
@@ -79,9 +80,12 @@ class MultilevelProblem:
 
     def newton_functions(self, k: int, x0, uppers, params, tols):
         """Level k's Newton loop pieces for fixed uppers: `value_fn(x, lowers_warm) -> (f, lowers, report)`,
-        `system(x, lowers[, memory]) -> (g, d[, memory])` and the initial memory (None without a secant)."""
-        level = self.levels[k]
+        `system(x, lowers[, memory]) -> (g, d[, memory][, d_lowers])`, the initial memory (None without a secant)
+        and whether `system` returns `d_lowers`: the lowers' first-order change along d, from which a level that
+        re-solves the levels below at its trial points starts them (`newton_minimize`'s `predicts_aux`)."""
+        level, hessian = self.levels[k], self.levels[k].hessian
         below = self._below_fn(k, tols) if (k > 0 and level.uses_lower) else None
+        predicts = below is not None
 
         def value_fn(x, lowers):
             if below is None:
@@ -89,43 +93,44 @@ class MultilevelProblem:
             lows, report = self.solve_below(k, x, lowers, uppers, params, tols)
             return level.objective(x, lows, uppers, params), lows, report
 
-        def tangent_map(x, lowers):  # d lowers / d x_k as a function of dx (None when there are no lowers)
+        def linearised(x, lowers):  # dx -> d lowers along dx; the sensitivities d lowers / d x_k are computed once
             if below is None:
                 return None
-            return lambda dx: self.lowers_direction(k, x, lowers, uppers, params, tols, dx)
+            flat, unravel = ravel_pytree(lowers)
+            column = lambda e: ravel_pytree(self.lowers_direction(k, x, lowers, uppers, params, tols, e))[0]  # noqa: E731
+            jac = jax.vmap(column, out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
+            return lambda dx: unravel(jac @ dx)
 
-        if getattr(level.hessian, "exact", False):
+        if getattr(hessian, "exact", False):
 
             def system(x, lowers):
-                return level.hessian.exact_system(level.objective, below, x, lowers, uppers, params)
+                g, d = hessian.exact_system(level.objective, below, x, lowers, uppers, params)
+                return (g, d, linearised(x, lowers)(d)) if predicts else (g, d)
 
-            return value_fn, system, None
-        if getattr(level.hessian, "secant", False):
+            return value_fn, system, None, predicts
+        if getattr(hessian, "secant", False):
 
             def system(x, lowers, memory):
-                tangent = tangent_map(x, lowers)
-                return level.hessian.secant_system(level.objective, tangent, x, lowers, uppers, params, memory)
+                lin = linearised(x, lowers)
+                g, d, memory = hessian.secant_system(level.objective, lin, x, lowers, uppers, params, memory)
+                return (g, d, memory, lin(d)) if predicts else (g, d, memory)
 
-            return value_fn, system, level.hessian.initial_memory(x0)
+            return value_fn, system, hessian.initial_memory(x0), predicts
 
         def system(x, lowers):
-            return level.hessian.newton_system(level.objective, tangent_map(x, lowers), x, lowers, uppers, params)
+            lin = linearised(x, lowers)
+            g, d = hessian.newton_system(level.objective, lin, x, lowers, uppers, params)
+            return (g, d, lin(d)) if predicts else (g, d)
 
-        return value_fn, system, None
+        return value_fn, system, None, predicts
 
     def solve_level(self, k: int, x0, lowers_warm, uppers, params, tols, step_limit=None):
         """Minimise level k from x0 (lower levels re-solved), at most `step_limit` iterations (traced; None: the
         level's `max_steps`). Returns (x_k, lowers, stats)."""
         level = self.levels[k]
-        value_fn, system, memory0 = self.newton_functions(k, x0, uppers, params, tols)
-        direction = None
-        if k > 0 and level.uses_lower:
-            # Trial points' lower solves start from their first-order prediction, which saves inner steps.
-            def direction(x, lowers, dx):
-                return self.lowers_direction(k, x, lowers, uppers, params, tols, dx)
-
+        value_fn, system, memory0, predicts = self.newton_functions(k, x0, uppers, params, tols)
         x, lowers, stats = newton_minimize(
-            value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit, direction
+            value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit, predicts
         )
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)

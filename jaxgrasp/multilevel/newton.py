@@ -96,7 +96,7 @@ def newton_minimize(
     options: NewtonOptions,
     memory0: Any = None,
     step_limit: jax.Array | None = None,
-    aux_direction: Callable[[Any, Any, Any], Any] | None = None,
+    predicts_aux: bool = False,
 ) -> tuple[Any, Any, NewtonStats]:
     """Minimise `value_fn(x, aux)[0]` from `x0`.
 
@@ -104,8 +104,8 @@ def newton_minimize(
     warm start `aux_warm`); `system_fn(x, aux) -> (g, d)` gives the gradient and a descent direction.
     With `memory0` (e.g. a secant correction's state), `system_fn(x, aux, memory) -> (g, d, memory)` instead,
     and the memory of each accepted iterate is passed to the next.
-    With `aux_direction(x, aux, d)` (the first-order change of `aux` along a step `d`), a trial `x + t d` is
-    evaluated from the warm start `aux + t aux_direction(x, aux, d)` instead of `aux`.
+    With `predicts_aux`, `system_fn` also returns, last, the first-order change d_aux of `aux` along d, and a
+    trial x + t d is evaluated from the warm start aux + t d_aux instead of aux (a predictor for the levels below).
     Stops when ||g|| <= tol, or after `step_limit` iterations (traced, at most `options.max_steps`, which sizes the
     history: one program serves every cap). Returns the minimiser, its `aux`, and statistics with the history.
 
@@ -143,7 +143,7 @@ def newton_minimize(
         jnp.int32(0),
         History(nan, nan, nan, jnp.zeros(size, jnp.int32)),
         () if memory0 is None else memory0,
-        () if aux_direction is None else jax.tree.map(jnp.zeros_like, aux0),
+        jax.tree.map(jnp.zeros_like, aux0) if predicts_aux else (),
     )
 
     limit = options.max_steps if step_limit is None else jnp.minimum(step_limit, options.max_steps)
@@ -168,7 +168,7 @@ def newton_minimize(
 
         def trial(t):
             x_t = jax.tree.map(lambda x, d: x + t * d, s.x, s.d)
-            warm = s.aux if aux_direction is None else jax.tree.map(lambda a, da: a + t * da, s.aux, s.d_aux)
+            warm = jax.tree.map(lambda a, da: a + t * da, s.aux, s.d_aux) if predicts_aux else s.aux
             f_t, aux_t, report = value_fn(x_t, warm)
             ok = jnp.isfinite(f_t) & (f_t <= s.f + options.armijo * t * slope + noise)
             return ok, x_t, f_t, (aux_t, report.ok), report.iterations
@@ -193,12 +193,10 @@ def newton_minimize(
 
     def body(s: State):
         t, accepted, x_t, f_t, aux_t, ok_t, iters = line_search(s)
-        if memory0 is None:
-            g_t, d_t = system_fn(x_t, aux_t)
-            memory_t = ()
-        else:
-            g_t, d_t, memory_t = system_fn(x_t, aux_t, s.memory)
-        d_aux_t = s.d_aux if aux_direction is None else aux_direction(x_t, aux_t, d_t)
+        out = system_fn(x_t, aux_t) if memory0 is None else system_fn(x_t, aux_t, s.memory)
+        g_t, d_t = out[:2]
+        memory_t = () if memory0 is None else out[2]
+        d_aux_t = out[-1] if predicts_aux else s.d_aux
         gnorm = _norm(g_t)
         it = s.it + 1
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
