@@ -96,7 +96,7 @@ class MultilevelProblem:
         def linearised(x, lowers):  # dx -> d lowers along dx; the sensitivities d lowers / d x_k are computed once
             if below is None:
                 return None
-            flat, unravel = ravel_pytree(lowers)
+            _, unravel = ravel_pytree(lowers)
             column = lambda e: ravel_pytree(self.lowers_direction(k, x, lowers, uppers, params, tols, e))[0]  # noqa: E731
             jac = jax.vmap(column, out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
             return lambda dx: unravel(jac @ dx)
@@ -105,7 +105,7 @@ class MultilevelProblem:
 
             def system(x, lowers):
                 g, d = hessian.exact_system(level.objective, below, x, lowers, uppers, params)
-                return (g, d, linearised(x, lowers)(d)) if predicts else (g, d)
+                return (g, d, self.lowers_direction(k, x, lowers, uppers, params, tols, d)) if predicts else (g, d)
 
             return value_fn, system, None, predicts
         if getattr(hessian, "secant", False):
