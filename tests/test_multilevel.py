@@ -28,7 +28,7 @@ from jaxgrasp.multilevel import (
     banded_to_dense,
     solve_flat,
 )
-from jaxgrasp.multilevel.newton import newton_minimize
+from jaxgrasp.multilevel.newton import LowerReport, newton_minimize
 
 
 def rel_err(a, b) -> float:
@@ -385,6 +385,60 @@ def test_better_top_hessians_reach_the_same_solution_in_fewer_iterations(hessian
     assert int(fast.stats.iterations) < int(plain.stats.iterations), (fast.stats.iterations, plain.stats.iterations)
 
 
+def middle_of_the_top_only(y, lowers, uppers, params):
+    """A middle level that reads only the top (uses_lower=False): y*(z) is nonlinear, so its curvature counts."""
+    (z,) = uppers
+    return 0.5 * jnp.sum((y - T_R @ jnp.tanh(z)) ** 2) + 0.05 * jnp.sum(y**4)
+
+
+def top_holding_the_bottom(z, lowers, uppers, params):
+    """The bottom's objective whole, plus terms of the middle and the top: the bottom's adjoint is zero."""
+    x0, y = lowers
+    return bottom_banded(x0, (), (y, z), params) + 0.5 * jnp.sum((y - 1.0) ** 2) + 0.1 * jnp.sum(z**4)
+
+
+@pytest.mark.parametrize(
+    "top_objective, tensor_levels",
+    [(top, (0, 1)), (top_holding_the_bottom, (1,))],
+    ids=["both-levels", "middle-only-bottom-held-whole"],
+)
+def test_the_maps_tensor_terms_make_the_approximation_exact(top_objective, tensor_levels):
+    # The adjoint method adds the lower maps' second-order terms to the paper's approximation. With every level
+    # whose adjoint is not zero among `tensor_levels`, the sum is the exact Hessian of the reduced objective.
+    def stack(hessian):
+        middle_level = Level(middle_of_the_top_only, uses_lower=False)
+        return MultilevelProblem((BANDED_BOTTOM, middle_level, Level(top_objective, hessian=hessian)))
+
+    plain, full = stack(DenseHessian()), stack(DenseHessian(tensor_levels=tensor_levels))
+    warm, tols = WARM["banded"], TRI_TOLS
+
+    @jax.jit
+    def matrices(z):
+        lowers = plain.lower_solution(2, z, warm, (), T_PARAMS, TRI_TOLS)
+        lin = lambda v: plain.lowers_direction(2, z, lowers, (), T_PARAMS, tols, v)  # noqa: E731
+        _, paper = DenseHessian().newton_matrix(top_objective, lin, z, lowers, (), T_PARAMS)
+        exact = jax.hessian(lambda v: plain.reduced_objective(2, v, lowers, (), T_PARAMS, tols))(z)
+        return paper, paper + full.map_curvature(2, z, lowers, (), T_PARAMS, lin), exact
+
+    for z in TOP_POINTS:
+        paper, corrected, exact = matrices(jnp.asarray(z))
+        assert rel_err(paper, exact) > 1e-2  # the tensor terms matter here
+        assert rel_err(corrected, exact) < 1e-8
+
+    z0 = jnp.full(N_TOP, 0.5)
+    slow = jax.jit(plain.solve)(z0, warm, T_PARAMS, tols)
+    fast = jax.jit(full.solve)(z0, warm, T_PARAMS, tols)
+    assert fast.stats.status == Status.CONVERGED and bool(fast.lower_ok)
+    np.testing.assert_allclose(fast.xs[2], slow.xs[2], rtol=0, atol=1e-7)
+    assert int(fast.stats.iterations) < int(slow.stats.iterations), (fast.stats.iterations, slow.stats.iterations)
+
+
+def test_tensor_terms_refuse_a_level_that_reads_the_levels_below():
+    problem = MultilevelProblem((BANDED_BOTTOM, Level(middle), Level(top, hessian=DenseHessian(tensor_levels=(1,)))))
+    with pytest.raises(ValueError, match="level 1 must lie below it and not read the levels below itself"):
+        jax.jit(problem.solve)(jnp.zeros(N_TOP), WARM["banded"], T_PARAMS, TRI_TOLS)
+
+
 # -- 5./6. a nonconvex bilevel problem: the PD Newton system, vmap, recompiles -----------------
 
 
@@ -581,6 +635,34 @@ def test_line_search_trials_at_once_take_the_same_steps_as_backtracking_in_turn(
     assert int(at_once.stats.lower_iterations) > int(in_turn.stats.lower_iterations)
 
 
+def test_hinge_steps_land_on_a_bound_the_newton_model_does_not_see():
+    # f pulls x toward large values against a stiff squared hinge at x = 1 that the Newton model at x < 1 does
+    # not see: its steps overshoot, backtracking lands short of the bound, and plain Newton creeps up to it. One
+    # more trial at the fitted hinge's minimiser lands past the bound, where the model sees it.
+    def f(x):
+        return 0.5e-3 * jnp.sum(x**2) - jnp.sum(x) + 1e4 * jnp.sum(jnp.maximum(x - 1.0, 0.0) ** 2)
+
+    def value_fn(x, aux):
+        return f(x), aux, LowerReport(jnp.bool_(True), jnp.int32(0))
+
+    def system(x, aux):
+        return jax.grad(f)(x), -jnp.linalg.solve(jax.hessian(f)(x), jax.grad(f)(x))
+
+    @functools.partial(jax.jit, static_argnums=(0, 1))
+    def solve(hinge: bool, trials: int):
+        options = NewtonOptions(max_steps=60, max_backtracks=40, hinge_step=hinge, line_search_trials=trials)
+        return newton_minimize(value_fn, system, jnp.array([0.0, 0.5]), (), 1e-9, options)[0::2]
+
+    (x_plain, plain), (x_hinge, hinge) = solve(False, 1), solve(True, 1)
+    assert plain.status == hinge.status == Status.CONVERGED
+    np.testing.assert_allclose(x_hinge, x_plain, rtol=0, atol=1e-9)
+    assert 2 * int(hinge.iterations) <= int(plain.iterations), (hinge.iterations, plain.iterations)  # 4 and 8
+    # Rounds of trials at once take the same steps (every lane evaluates the hinge step).
+    x_rounds, rounds = solve(True, 3)
+    np.testing.assert_allclose(rounds.history.step_size, hinge.history.step_size, rtol=0, atol=0)
+    np.testing.assert_allclose(x_rounds, x_hinge, rtol=0, atol=1e-12)
+
+
 def test_trials_start_the_lower_levels_at_their_first_order_prediction():
     # The top level's trials warm-start the level below at x0 + t dx0/dx1 d (its sensitivity along the step):
     # the same iterates as starting it at the last solution, in fewer lower Newton steps; and where the lower
@@ -656,8 +738,10 @@ def flat_stack(top_options: NewtonOptions, top_hessian: DenseHessian) -> Multile
         (NewtonOptions(max_steps=40, line_search_trials=3, objective_rtol=1e-9), DenseHessian(), 0.0),
         (NewtonOptions(max_steps=40), DenseHessian(), 1.0),  # top-level systems wait for every unfinished start
         (NewtonOptions(max_steps=6), DenseHessian(secant=True), 0.5),  # a cap that stops some starts early
+        (NewtonOptions(max_steps=40, hinge_step=True), DenseHessian(tensor_levels=(0, 1)), 0.0),
+        (NewtonOptions(max_steps=40, line_search_trials=3, hinge_step=True), DenseHessian(), 0.0),
     ],
-    ids=["backtracking", "trials-rtol", "full-quorum", "secant-capped"],
+    ids=["backtracking", "trials-rtol", "full-quorum", "secant-capped", "hinge-tensor", "trials-hinge"],
 )
 def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_options, top_hessian, quorum):
     # Starts that converge, fail their line search or hit the cap at different iterations: each start in the

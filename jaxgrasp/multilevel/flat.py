@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from .levels import MultilevelProblem, Solution
-from .newton import History, NewtonOptions, NewtonStats, Status, _dot, _norm
+from .newton import History, NewtonOptions, NewtonStats, Status, _dot, _norm, hinge_step
 
 _SEARCH, _SYSTEM, _DONE = 0, 1, 2  # a start's phase
 
@@ -73,6 +73,9 @@ class _Start(NamedTuple):
     backtracks: jax.Array
     step: jax.Array  # the accepted step size, until its Newton system is computed
     spent: jax.Array  # lower-level iterations of the current line search
+    rejected: tuple  # the two shortest rejected trials of the line search (`newton.hinge_step`)
+    refining: jax.Array  # the lanes evaluate the hinge step; the accepted point waits in `candidate`
+    candidate: tuple  # (x, lowers, f, lower_ok, step) accepted before the hinge step
 
 
 def _where(cond, new, old):
@@ -94,6 +97,11 @@ def _pick_trial(oks, ts, trials):
     ok = jnp.any(oks)
     pick = jnp.where(ok, jnp.argmax(oks), trials - 1)
     return ok, pick, jnp.where(ok, ts[pick], 0.5 * ts[-1])
+
+
+def _no_rejections(dtype):
+    nan = jnp.asarray(jnp.nan, dtype)
+    return nan, nan, nan, nan
 
 
 def _fresh_loop(x0, dtype) -> _LevelLoop:
@@ -171,6 +179,8 @@ def solve_flat(
     for k in range(top_k):
         if getattr(levels[k].hessian, "exact", False) or getattr(levels[k].hessian, "secant", False):
             raise ValueError(f"solve_flat: level {k} uses an exact or secant Hessian; only the top level may")
+        if levels[k].options.hinge_step:
+            raise ValueError(f"solve_flat: level {k} takes hinge steps; only the top level may")
     top = levels[top_k]
     opts = top.options
     limit = opts.max_steps if top_steps is None else jnp.minimum(top_steps, opts.max_steps)
@@ -225,26 +235,43 @@ def solve_flat(
         iterations = sum(jnp.maximum(loop.it, 0) for loop in lane.loops)
         return ok, iterations.astype(jnp.int32)
 
-    def trial_steps(t):
-        return t * 0.5 ** jnp.arange(trials, dtype=dtype)
+    def trial_steps(s: _Start):  # while refining, every lane tries the hinge step, as in `newton_minimize`
+        return jnp.where(s.refining, s.t, s.t * 0.5 ** jnp.arange(trials, dtype=dtype))
 
     def launch_round(s: _Start):
-        ts = trial_steps(s.t)
+        ts = trial_steps(s)
         along = lambda t, a, da: jax.tree.map(lambda x, d: x + t * d, a, da)  # noqa: E731
         x_ts = jax.vmap(lambda t: along(t, s.x, s.d))(ts)
         return jax.vmap(launch)(x_ts, jax.vmap(lambda t: along(t, s.lowers, s.d_lowers))(ts))
 
     # -- the top level's line-search decision, once a start's trials are solved -----------------------------
     def decide(s: _Start, lanes: _Lane) -> _Start:
-        ts = trial_steps(s.t)
+        ts = trial_steps(s)
         slope = _dot(s.g, s.d)
         ok_low, spent = jax.vmap(lane_report)(lanes)
-        oks = jnp.isfinite(lanes.f_top) & (lanes.f_top <= s.f + opts.armijo * ts * slope + _noise(s.f, dtype))
-        oks = oks & (s.backtracks + jnp.arange(trials) < opts.max_backtracks)
+        armijo = jnp.isfinite(lanes.f_top) & (lanes.f_top <= s.f + opts.armijo * ts * slope + _noise(s.f, dtype))
+        oks = armijo & (s.backtracks + jnp.arange(trials) < opts.max_backtracks)
         accepted, pick, t_next = _pick_trial(oks, ts, trials)
         take = lambda tree: jax.tree.map(lambda a: a[pick], tree)  # noqa: E731
         backtracks = s.backtracks + trials
         spent_all = s.spent + jnp.sum(spent, dtype=jnp.int32)
+        trial_lowers = tuple(loop.x for loop in lanes.loops)
+        rejected = s.rejected
+        if opts.hinge_step:  # static; as in `newton_minimize`, the trials longer than the picked one, longest first
+            for i in range(trials):
+                e_i = jnp.where(jnp.isfinite(lanes.f_top[i]), lanes.f_top[i] - s.f - slope * ts[i], jnp.inf)
+                now = (i < pick) | ~accepted
+                rejected = _where(now, (ts[i], e_i, rejected[0], rejected[1]), rejected)
+        picked = (take(lanes.x_top), take(trial_lowers), lanes.f_top[pick], ok_low[pick], ts[pick])
+        t_h, usable = hinge_step(slope, rejected)
+        refine = opts.hinge_step & accepted & usable & (t_h > ts[pick]) & (t_h < rejected[0])
+        # After the hinge step's round: the lower of it and the point accepted before it.
+        better = armijo[0] & (lanes.f_top[0] < s.candidate[2])
+        hinge_pick = (lanes.x_top[0], jax.tree.map(lambda a: a[0], trial_lowers), lanes.f_top[0], ok_low[0], ts[0])
+        refined = _where(better, hinge_pick, s.candidate)
+        picked = _where(s.refining, refined, picked)
+        accepted = accepted | s.refining
+        refine = refine & ~s.refining
         exhausted = ~accepted & (backtracks >= opts.max_backtracks)
         # A failed line search ends the loop as in `newton_minimize`: the iterate stays, the record says why.
         it = s.it + 1
@@ -259,17 +286,13 @@ def solve_flat(
         on_fail = s._replace(
             it=it, status=failed, history=failed_history, lower_iterations=s.lower_iterations + spent_all, phase=_DONE
         )
+        x_acc, lowers_acc, f_acc, ok_acc, step_acc = picked
         on_accept = s._replace(
-            x=take(lanes.x_top),
-            lowers=take(tuple(loop.x for loop in lanes.loops)),
-            f=lanes.f_top[pick],
-            lower_ok=ok_low[pick],
-            step=ts[pick],
-            spent=spent_all,
-            phase=_SYSTEM,
+            x=x_acc, lowers=lowers_acc, f=f_acc, lower_ok=ok_acc, step=step_acc, spent=spent_all, phase=_SYSTEM
         )
-        on_retry = s._replace(t=t_next, backtracks=backtracks, spent=spent_all)
-        return _where(accepted, on_accept, _where(exhausted, on_fail, on_retry))
+        on_refine = s._replace(t=t_h, spent=spent_all, rejected=rejected, refining=True, candidate=picked)
+        on_retry = s._replace(t=t_next, backtracks=backtracks, spent=spent_all, rejected=rejected)
+        return _where(refine, on_refine, _where(accepted, on_accept, _where(exhausted, on_fail, on_retry)))
 
     # -- the top level's Newton system at an accepted point ------------------------------------------------
     def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers) -> _Start:
@@ -302,6 +325,8 @@ def solve_flat(
             t=jnp.ones((), dtype),
             backtracks=jnp.int32(0),
             spent=jnp.int32(0),
+            rejected=_no_rejections(dtype),
+            refining=jnp.bool_(False),
         )
 
     def systems(s: _Start):
@@ -339,6 +364,9 @@ def solve_flat(
             jnp.int32(0),
             jnp.zeros((), dtype),
             jnp.int32(0),
+            _no_rejections(dtype),
+            jnp.bool_(False),
+            (x0, lowers, jnp.asarray(jnp.inf, dtype), jnp.bool_(True), jnp.zeros((), dtype)),
         )
 
     starts0 = jax.vmap(initial_start)(x_top0, tuple(lowers_warm))

@@ -101,6 +101,14 @@ class MultilevelProblem:
             jac = jax.vmap(column, out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
             return lambda dx: unravel(jac @ dx)
 
+        if getattr(hessian, "tensor_levels", ()) and below is None:
+            raise ValueError(f"tensor_levels of level {k}: the level does not re-solve any level below it")
+
+        def curvature(x, lowers, lin):  # keyword arguments of the Newton system: only a DenseHessian takes them
+            if not getattr(hessian, "tensor_levels", ()):
+                return {}
+            return {"curvature": self.map_curvature(k, x, lowers, uppers, params, lin)}
+
         if getattr(hessian, "exact", False):
 
             def system(x, lowers):
@@ -112,14 +120,16 @@ class MultilevelProblem:
 
             def system(x, lowers, memory):
                 lin = linearised(x, lowers)
-                g, d, memory = hessian.secant_system(level.objective, lin, x, lowers, uppers, params, memory)
+                g, d, memory = hessian.secant_system(
+                    level.objective, lin, x, lowers, uppers, params, memory, **curvature(x, lowers, lin)
+                )
                 return (g, d, memory, lin(d)) if predicts else (g, d, memory)
 
             return value_fn, system, hessian.initial_memory(x0), predicts
 
         def system(x, lowers):
             lin = linearised(x, lowers)
-            g, d = hessian.newton_system(level.objective, lin, x, lowers, uppers, params)
+            g, d = hessian.newton_system(level.objective, lin, x, lowers, uppers, params, **curvature(x, lowers, lin))
             return (g, d, lin(d)) if predicts else (g, d)
 
         return value_fn, system, None, predicts
@@ -191,6 +201,47 @@ class MultilevelProblem:
         """d(lowers)/d(x_k) along dx_k at converged `lowers`, with the uppers and params held fixed (no re-solve)."""
         zero_uppers = jax.tree.map(jnp.zeros_like, uppers)
         return self.lowers_tangent(k, x_k, lowers, uppers, params, tols, dx_k, zero_uppers, None)
+
+    def map_curvature(self, k: int, x_k, lowers, uppers, params, lin):
+        """The second-order terms of the lower solution maps that the paper's Hessian approximation leaves out, for
+        the levels j in `levels[k].hessian.tensor_levels`: Z' (sum_j lambda_j' d^2 G_j) Z, by the adjoint method.
+
+        G_j = dO_j/dx_j is level j's stationarity condition (zero at its minimum), Z = d(x_k, lowers)/dx_k (`lin`
+        maps dx_k to the lowers' part), and lambda_j solves H_j' lambda_j = -(dO_k/dx_j + sum_{i<j} (dG_i/dx_j)'
+        lambda_i), bottom up, with H_j = dG_j/dx_j: the multipliers of the conditions G_j = 0 on the minimiser of
+        O_k. A level left out counts as lambda = 0. Nothing is re-solved; one linear solve per level.
+        """
+        chosen = sorted(self.levels[k].hessian.tensor_levels)
+        for j in chosen:
+            if not (0 <= j < k and (j == 0 or not self.levels[j].uses_lower)):
+                raise ValueError(
+                    f"tensor_levels of level {k}: level {j} must lie below it and not read the levels below itself"
+                )
+
+        def stationarity(j, x, lows, lam):  # lambda_j' G_j at (x_k, lowers) = x, lows
+            up_j = (*lows[j + 1 :], x, *uppers)
+            o_j = lambda z: self.levels[j].objective(z, lows[:j], up_j, params)  # noqa: E731
+            g_j = jax.grad(o_j)(lows[j])
+            return sum(jnp.vdot(a, b) for a, b in zip(jax.tree.leaves(g_j), jax.tree.leaves(lam), strict=True))
+
+        lams = {}
+        for j in chosen:
+
+            def lagrangian(x_j, j=j):
+                lows = (*lowers[:j], x_j, *lowers[j + 1 :])
+                rest = sum(stationarity(i, x_k, lows, lam) for i, lam in lams.items())
+                return self.levels[k].objective(x_k, lows, uppers, params) + rest
+
+            level = self.levels[j]
+            up_j = (*lowers[j + 1 :], x_k, *uppers)
+            rhs = jax.grad(lagrangian)(lowers[j])
+            lams[j] = -level.hessian.exact_solve(level.objective, lowers[j], lowers[:j], up_j, params, rhs)
+
+        def constraints_along(v):
+            lows = jax.tree.map(jnp.add, lowers, lin(v))
+            return sum(stationarity(j, x_k + v, lows, lam) for j, lam in lams.items())
+
+        return jax.hessian(constraints_along)(jnp.zeros_like(x_k))
 
     # -- top level ------------------------------------------------------------------------------------
     def solve(self, x_top0, lowers_warm, params, tols, top_steps=None) -> Solution:

@@ -40,6 +40,11 @@ class NewtonOptions:
       the one backtracking in turn would take; what changes is the number of rounds run one after another.
       Under `vmap` over starts each round runs its lower-level solves as long as the slowest start's, so
       fewer rounds cut that lockstep; on a CPU core the extra trials only add work (keep 1 there).
+    - `hinge_step`: after a line search that backtracked at least twice, try one more step: the minimiser along d
+      of f(x) + t g.d + K max(0, t - t0)^2 fitted to the two shortest rejected trials (`hinge_step`), taken if
+      it is lower than the accepted one. Where a squared-hinge penalty switches on along d (a bound the Newton
+      model does not see yet), backtracking alone lands short of it and the next iterations creep up to it;
+      this step lands on it. Where the rise is smooth the fit is the quadratic model's minimiser (t0 = 0).
     """
 
     max_steps: int = 50
@@ -47,6 +52,7 @@ class NewtonOptions:
     armijo: float = 1e-4
     objective_rtol: float = 0.0
     line_search_trials: int = 1
+    hinge_step: bool = False
 
 
 class History(NamedTuple):
@@ -85,6 +91,17 @@ def _dot(a, b):
 
 def _norm(a):
     return jnp.sqrt(_dot(a, a))
+
+
+def hinge_step(slope, rejected):
+    """The minimiser along d of the model f + slope t + K max(0, t - t0)^2 through the two shortest rejected
+    trials `rejected = (t1, e1, t2, e2)` (t1 < t2, e = f(t) - f - slope t their rise over the linear model), and
+    whether the fit is usable (NaN inputs, or a rise that does not grow with t, give False)."""
+    t1, e1, t2, e2 = rejected
+    q1, q2 = jnp.sqrt(jnp.maximum(e1, 0.0)), jnp.sqrt(jnp.maximum(e2, 0.0))
+    usable = jnp.isfinite(q1) & jnp.isfinite(q2) & (q1 > 0) & (q2 > q1) & (t2 > t1) & (slope < 0)
+    rate = jnp.where(usable, (q2 - q1) / jnp.where(usable, t2 - t1, 1.0), 1.0)  # sqrt(K)
+    return t1 - q1 / rate - slope / (2 * rate**2), usable
 
 
 def newton_minimize(
@@ -152,6 +169,7 @@ def newton_minimize(
         return (s.status < 0) & (s.it < limit)
 
     trials = options.line_search_trials
+    hinge = options.hinge_step
 
     def line_search(s: State):
         slope = _dot(s.g, s.d)
@@ -159,12 +177,22 @@ def newton_minimize(
         # so that a converging Newton step is not rejected.
         noise = 64 * jnp.finfo(dtype).eps * (1 + jnp.abs(jnp.where(jnp.isfinite(s.f), s.f, 0.0)))
 
+        def refinement(c):  # the hinge step to try after an accepted one, and whether to try it
+            t, _, accepted, *_, rejected, refined = c
+            t_h, usable = hinge_step(slope, rejected)
+            return t_h, hinge & accepted & ~refined & usable & (t_h > t) & (t_h < rejected[0])
+
         def cond(c):
             _, k, accepted, *_ = c
             # `running(s)` always holds when the loop runs unbatched. Under `vmap` the outer loop runs the
             # body for every start until all are done, and a done start must not keep re-solving the levels
             # below in its line search: that work is thrown away, and the batch would wait for it.
-            return (~accepted) & (k < options.max_backtracks) & running(s)
+            return ((~accepted & (k < options.max_backtracks)) | refinement(c)[1]) & running(s)
+
+        def rejections(rejected, t, f_t, rejected_now):  # the two shortest rejected trials, after one more
+            e_t = jnp.where(jnp.isfinite(f_t), f_t - s.f - slope * t, jnp.inf)
+            pushed = (t, e_t, rejected[0], rejected[1])
+            return jax.tree.map(lambda a, b: jnp.where(rejected_now, a, b), pushed, rejected)
 
         def trial(t):
             x_t = jax.tree.map(lambda x, d: x + t * d, s.x, s.d)
@@ -174,21 +202,53 @@ def newton_minimize(
             return ok, x_t, f_t, (aux_t, report.ok), report.iterations
 
         def body(c):
-            t, k, *_, iters = c
+            # Before a step is accepted, a backtracking round; after, the one hinge-step trial (`refinement`).
+            # Both evaluate the same trial function: the levels below are traced once.
+            t, k, accepted, x_a, f_a, aux_a, iters, rejected, refined = c
+            refining = accepted
+            t_h = refinement(c)[0]
+            ts = jnp.where(refining, t_h, t * 0.5 ** jnp.arange(trials, dtype=dtype))
             if trials == 1:  # static
-                ok, x_t, f_t, aux_t, spent = trial(t)
-                return t * jnp.where(ok, 1.0, 0.5).astype(dtype), k + 1, ok, x_t, f_t, aux_t, iters + spent
-            ts = t * 0.5 ** jnp.arange(trials, dtype=dtype)
-            oks, x_ts, f_ts, aux_ts, spent = jax.vmap(trial)(ts)
-            oks = oks & (k + jnp.arange(trials) < options.max_backtracks)
-            ok = jnp.any(oks)
-            pick = jnp.where(ok, jnp.argmax(oks), trials - 1)  # the longest accepted step, else the shortest
+                ok, x_t, f_t, aux_t, spent = jax.tree.map(lambda a: a[None], trial(ts[0]))
+            else:  # when refining, every lane tries the same step, so the steps are those of trials == 1
+                ok, x_t, f_t, aux_t, spent = jax.vmap(trial)(ts)
+            oks = ok & (k + jnp.arange(trials) < options.max_backtracks)
+            found = jnp.any(oks)
+            pick = jnp.where(refining, 0, jnp.where(found, jnp.argmax(oks), trials - 1))  # the longest accepted
             take = lambda tree: jax.tree.map(lambda a: a[pick], tree)  # noqa: E731
-            t_next = jnp.where(ok, ts[pick], 0.5 * ts[-1])
-            return t_next, k + trials, ok, take(x_ts), take(f_ts), take(aux_ts), iters + jnp.sum(spent, dtype=jnp.int32)
+            if hinge:  # static
+                for i in range(trials):  # the trials longer than the picked one were rejected, longest first
+                    rejected = rejections(rejected, ts[i], f_t[i], ~refining & ((i < pick) | ~found))
+            x_t, f_t, aux_t, ok_t = take((x_t, f_t, aux_t, ok))
+            spent = iters + jnp.sum(spent, dtype=jnp.int32)
+            replace = jnp.where(refining, ok_t & (f_t < f_a), True)
+            keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(replace, a, b), new, old)  # noqa: E731
+            t_next = jnp.where(refining, t_h, jnp.where(found, ts[pick], 0.5 * ts[-1]))
+            return (
+                keep(t_next, t),
+                jnp.where(refining, k, k + trials),
+                refining | found,
+                keep(x_t, x_a),
+                keep(f_t, f_a),
+                keep(aux_t, aux_a),
+                spent,
+                rejected,
+                refined | refining,
+            )
 
-        init = (jnp.ones((), dtype), jnp.int32(0), jnp.bool_(False), s.x, s.f, (s.aux, s.lower_ok), jnp.int32(0))
-        t, _, accepted, x_t, f_t, (aux_t, ok_t), iters = jax.lax.while_loop(cond, body, init)
+        nan_ = jnp.asarray(jnp.nan, dtype)
+        init = (
+            jnp.ones((), dtype),
+            jnp.int32(0),
+            jnp.bool_(False),
+            s.x,
+            s.f,
+            (s.aux, s.lower_ok),
+            jnp.int32(0),
+            (nan_, nan_, nan_, nan_),
+            jnp.bool_(False),
+        )
+        t, _, accepted, x_t, f_t, (aux_t, ok_t), iters, *_ = jax.lax.while_loop(cond, body, init)
         return t, accepted, x_t, f_t, aux_t, ok_t, iters
 
     def body(s: State):

@@ -89,6 +89,11 @@ class DenseHessian:
       that (J^T (d^2 O / dz^2) J + A) s = y, and Newton uses the floored magnitudes of the sum. Without it the
       approximation converges linearly near the optimum; with it, superlinearly (Dennis, Gay and Welsch's
       structured quasi-Newton idea).
+    - `tensor_levels`: indices (bottom first) of levels below whose solution maps' second-order (tensor) terms the
+      approximation adds back, by the adjoint method (`MultilevelProblem.map_curvature`). Each must be the bottom
+      level or one that does not read the levels below it. The sum is the exact total Hessian when every other
+      level below has a zero adjoint: when this level's objective holds that level's objective whole and reads
+      its variables nowhere else, so that its gradient there vanishes at the level's minimum (envelope theorem).
     """
 
     eig_rel: float = 1e-8
@@ -97,14 +102,17 @@ class DenseHessian:
     step_scale: tuple[float, ...] | None = None
     secant: bool = False
     exact: bool = False
+    tensor_levels: tuple[int, ...] = ()
 
     def initial_memory(self, x: jax.Array):
         """Secant state: previous iterate, its gradient, the correction A, and whether they are set."""
         return x, jnp.zeros_like(x), jnp.zeros((x.shape[0], x.shape[0]), x.dtype), jnp.bool_(False)
 
-    def secant_system(self, objective, lower_tangent, x, lowers, uppers, params, memory):
-        """Gradient, direction and updated memory with the structured secant correction."""
+    def secant_system(self, objective, lower_tangent, x, lowers, uppers, params, memory, curvature=None):
+        """Gradient, direction and updated memory with the structured secant correction (`curvature` as in
+        `newton_system`)."""
         g, h = self.newton_matrix(objective, lower_tangent, x, lowers, uppers, params)
+        h = h if curvature is None else h + curvature
         x_prev, g_prev, a, valid = memory
         s, y = x - x_prev, g - g_prev
         ss = s @ s
@@ -123,10 +131,13 @@ class DenseHessian:
         h = jax.jacfwd(total_gradient)(x, uppers, params)
         return g, self.direction(h, g)
 
-    def newton_system(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
-        """Gradient and direction; `lower_tangent(dx)` gives d(lower solutions) along dx (None: no lowers)."""
+    def newton_system(
+        self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params, curvature=None
+    ):
+        """Gradient and direction; `lower_tangent(dx)` gives d(lower solutions) along dx (None: no lowers), and
+        `curvature` (None: nothing) is added to the approximate Hessian (the lower maps' tensor terms)."""
         g, h = self.newton_matrix(objective, lower_tangent, x, lowers, uppers, params)
-        return g, self.direction(h, g)
+        return g, self.direction(h if curvature is None else h + curvature, g)
 
     def newton_matrix(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
         """Gradient and the approximate Hessian J^T (d^2 O / dz^2) J itself (not yet made positive definite)."""
@@ -147,6 +158,10 @@ class DenseHessian:
         """-H^-1 g with H's eigenvalues replaced by their floored magnitudes (a descent direction)."""
         lam, vec = clip_eigenvalues(hessian, self.eig_rel, self.eig_abs)
         return bounded_step(-(vec @ ((vec.T @ g) / lam)), self.max_step, self.step_scale)
+
+    def exact_solve(self, objective, x, lowers, uppers, params, rhs):
+        """H^-1 rhs with H the exact Hessian of the objective in x, the lowers held fixed."""
+        return jnp.linalg.solve(jax.hessian(objective)(x, lowers, uppers, params), rhs)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""
@@ -192,13 +207,18 @@ class BlockDiagonalHessian:
         direction = -jnp.einsum("kij,kj->ki", vec, jnp.einsum("kji,kj->ki", vec, gb) / lam)
         return g, bounded_step(direction, self.max_step).reshape(-1)
 
-    def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
-        assert solve_below is None, "BlockDiagonalHessian is for a level with no levels below it"
+    def exact_solve(self, objective, x, lowers, uppers, params, rhs):
+        """H^-1 rhs with H the objective's (block-diagonal) Hessian in x."""
         gradient = lambda v: jax.grad(objective)(v, lowers, uppers, params)  # noqa: E731
         h = self._blocks(gradient, x)
+        return jnp.linalg.solve(h, rhs.reshape(h.shape[0], self.block_size, 1))[..., 0].reshape(-1)
+
+    def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
+        assert solve_below is None, "BlockDiagonalHessian is for a level with no levels below it"
         grad_up = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
-        rhs = _directional(grad_up, uppers, params, d_uppers, d_params).reshape(h.shape[0], self.block_size)
-        return -jnp.linalg.solve(h, rhs[..., None])[..., 0].reshape(-1)
+        return -self.exact_solve(
+            objective, x, lowers, uppers, params, _directional(grad_up, uppers, params, d_uppers, d_params)
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,7 +261,13 @@ class BandedHessian:
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
-        rhs = _directional(grad_x, uppers, params, d_uppers, d_params)
+        return -self.exact_solve(
+            objective, x, lowers, uppers, params, _directional(grad_x, uppers, params, d_uppers, d_params)
+        )
+
+    def exact_solve(self, objective, x, lowers, uppers, params, rhs):
+        """H^-1 rhs with H the exact Hessian from the blocks (their positive semi-definite version where it is not
+        positive definite)."""
         exact = self.blocks(x, uppers, params, True)
         exact_factor = self._factor(exact)
 
@@ -253,6 +279,6 @@ class BandedHessian:
         # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
         usable = jnp.all(jnp.stack([jnp.all(jnp.isfinite(a)) for a in jax.tree.leaves(exact_factor)]))
         b, factor = jax.lax.cond(usable, lambda: (exact, exact_factor), positive_semidefinite)
-        return -jax.lax.custom_linear_solve(
+        return jax.lax.custom_linear_solve(
             lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: self._solve(factor, r), symmetric=True
         )

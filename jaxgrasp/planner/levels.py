@@ -190,11 +190,13 @@ class PlannerLevels:
                         step_scale=self.top_step_scale(),
                         secant=options.secant,
                         exact=options.exact_hessian,
+                        tensor_levels=(1,) if options.keyframe_curvature else (),
                     ),
                     NewtonOptions(
                         max_steps=options.max_iterations,
                         objective_rtol=options.objective_rtol,
                         line_search_trials=options.line_search_trials,
+                        hinge_step=options.hinge_step,
                     ),
                     name="grasp",
                 ),

@@ -77,6 +77,12 @@ class PlanOptions:
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
     exact_hessian: bool = False  # top level: the exact total Hessian (tensor terms included) instead
+    # top level: add the keyframe map's second-order (tensor) term to the paper's Hessian approximation (adjoint
+    # method, `DenseHessian.tensor_levels`), which makes it the exact Hessian here (docs/method.md); false: the paper's
+    keyframe_curvature: bool = True
+    # top level: after a line search that backtracked twice, one more trial where a penalty switched on along the step
+    # (`NewtonOptions.hinge_step`); false: plain backtracking
+    hinge_step: bool = True
     line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
     motion_solver: str = "banded"  # motion level's Newton systems: "banded" (block scans) or "dense" (one Cholesky)
     batch_loop: str = "nested"  # starts solved together: "nested" (vmapped loops, lockstep) or "flat" (one loop)
@@ -148,7 +154,7 @@ def _checked(key: str, value, where: str, error: type):
         if value not in allowed:
             raise refuse(" or ".join(f'"{name}"' for name in allowed))
         return value
-    if key in ("secant", "exact_hessian"):
+    if key in ("secant", "exact_hessian", "keyframe_curvature", "hinge_step"):
         if not isinstance(value, bool):
             raise refuse("true or false")
         return value
