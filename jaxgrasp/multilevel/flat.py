@@ -26,7 +26,17 @@ import jax
 import jax.numpy as jnp
 
 from .levels import MultilevelProblem, Solution
-from .newton import History, NewtonOptions, NewtonStats, Status, _dot, _norm, hinge_step
+from .newton import (
+    History,
+    NewtonOptions,
+    NewtonStats,
+    Status,
+    _dot,
+    _norm,
+    hinge_step,
+    no_rejections,
+    pushed_rejection,
+)
 
 _SEARCH, _SYSTEM, _DONE = 0, 1, 2  # a start's phase
 
@@ -97,11 +107,6 @@ def _pick_trial(oks, ts, trials):
     ok = jnp.any(oks)
     pick = jnp.where(ok, jnp.argmax(oks), trials - 1)
     return ok, pick, jnp.where(ok, ts[pick], 0.5 * ts[-1])
-
-
-def _no_rejections(dtype):
-    nan = jnp.asarray(jnp.nan, dtype)
-    return nan, nan, nan, nan
 
 
 def _fresh_loop(x0, dtype) -> _LevelLoop:
@@ -259,9 +264,7 @@ def solve_flat(
         rejected = s.rejected
         if opts.hinge_step:  # static; as in `newton_minimize`, the trials longer than the picked one, longest first
             for i in range(trials):
-                e_i = jnp.where(jnp.isfinite(lanes.f_top[i]), lanes.f_top[i] - s.f - slope * ts[i], jnp.inf)
-                now = (i < pick) | ~accepted
-                rejected = _where(now, (ts[i], e_i, rejected[0], rejected[1]), rejected)
+                rejected = pushed_rejection(rejected, ts[i], lanes.f_top[i], s.f, slope, (i < pick) | ~accepted)
         picked = (take(lanes.x_top), take(trial_lowers), lanes.f_top[pick], ok_low[pick], ts[pick])
         t_h, usable = hinge_step(slope, rejected)
         refine = opts.hinge_step & accepted & usable & (t_h > ts[pick]) & (t_h < rejected[0])
@@ -325,7 +328,7 @@ def solve_flat(
             t=jnp.ones((), dtype),
             backtracks=jnp.int32(0),
             spent=jnp.int32(0),
-            rejected=_no_rejections(dtype),
+            rejected=no_rejections(dtype),
             refining=jnp.bool_(False),
         )
 
@@ -364,7 +367,7 @@ def solve_flat(
             jnp.int32(0),
             jnp.zeros((), dtype),
             jnp.int32(0),
-            _no_rejections(dtype),
+            no_rejections(dtype),
             jnp.bool_(False),
             (x0, lowers, jnp.asarray(jnp.inf, dtype), jnp.bool_(True), jnp.zeros((), dtype)),
         )

@@ -104,6 +104,19 @@ def hinge_step(slope, rejected):
     return t1 - q1 / rate - slope / (2 * rate**2), usable
 
 
+def no_rejections(dtype):
+    """`hinge_step`'s input before any trial is rejected (unusable)."""
+    nan = jnp.asarray(jnp.nan, dtype)
+    return nan, nan, nan, nan
+
+
+def pushed_rejection(rejected, t, f_t, f0, slope, now):
+    """`rejected` after the trial (t, f_t) when `now`: it becomes the shortest, its rise over the linear model
+    f0 + slope t kept (inf where f_t is not finite)."""
+    e_t = jnp.where(jnp.isfinite(f_t), f_t - f0 - slope * t, jnp.inf)
+    return jax.tree.map(lambda a, b: jnp.where(now, a, b), (t, e_t, rejected[0], rejected[1]), rejected)
+
+
 def newton_minimize(
     value_fn: ValueFn,
     system_fn: SystemFn,
@@ -189,11 +202,6 @@ def newton_minimize(
             # below in its line search: that work is thrown away, and the batch would wait for it.
             return ((~accepted & (k < options.max_backtracks)) | refinement(c)[1]) & running(s)
 
-        def rejections(rejected, t, f_t, rejected_now):  # the two shortest rejected trials, after one more
-            e_t = jnp.where(jnp.isfinite(f_t), f_t - s.f - slope * t, jnp.inf)
-            pushed = (t, e_t, rejected[0], rejected[1])
-            return jax.tree.map(lambda a, b: jnp.where(rejected_now, a, b), pushed, rejected)
-
         def trial(t):
             x_t = jax.tree.map(lambda x, d: x + t * d, s.x, s.d)
             warm = jax.tree.map(lambda a, da: a + t * da, s.aux, s.d_aux) if predicts_aux else s.aux
@@ -218,7 +226,7 @@ def newton_minimize(
             take = lambda tree: jax.tree.map(lambda a: a[pick], tree)  # noqa: E731
             if hinge:  # static
                 for i in range(trials):  # the trials longer than the picked one were rejected, longest first
-                    rejected = rejections(rejected, ts[i], f_t[i], ~refining & ((i < pick) | ~found))
+                    rejected = pushed_rejection(rejected, ts[i], f_t[i], s.f, slope, ~refining & ((i < pick) | ~found))
             x_t, f_t, aux_t, ok_t = take((x_t, f_t, aux_t, ok))
             spent = iters + jnp.sum(spent, dtype=jnp.int32)
             replace = jnp.where(refining, ok_t & (f_t < f_a), True)
@@ -236,7 +244,6 @@ def newton_minimize(
                 refined | refining,
             )
 
-        nan_ = jnp.asarray(jnp.nan, dtype)
         init = (
             jnp.ones((), dtype),
             jnp.int32(0),
@@ -245,7 +252,7 @@ def newton_minimize(
             s.f,
             (s.aux, s.lower_ok),
             jnp.int32(0),
-            (nan_, nan_, nan_, nan_),
+            no_rejections(dtype),
             jnp.bool_(False),
         )
         t, _, accepted, x_t, f_t, (aux_t, ok_t), iters, *_ = jax.lax.while_loop(cond, body, init)
