@@ -2,6 +2,7 @@
 blocked-centre scene, multi-start batching, and infeasible targets. All scenes here share one layout (one
 block, one obstacle sphere, n = 12) so that the solve compiles once for the whole module."""
 
+import dataclasses
 import types
 
 import jax
@@ -13,6 +14,7 @@ from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, Weight
 from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.planner import starts
 from jaxgrasp.planner.aot import compiled
+from jaxgrasp.planner.solve import home_pose
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -99,6 +101,25 @@ def test_warm_rederivatives_continue_the_plans_own_branch(gradient_problem):
         ]
     )
     assert np.linalg.norm(grad - fd) <= 1e-5 * np.linalg.norm(fd), (grad, fd)
+
+
+def test_the_motion_levels_one_pass_gradient_and_blocks_are_its_autodiff_ones(gradient_problem):
+    """The motion Newton system takes its gradient from the Gauss-Newton Jacobian (2 J^T r): it is jax.grad's,
+    and the blocks are the Gauss-Newton ones, on trajectories that hit the table, the obstacle and joint limits."""
+    problem = gradient_problem
+    levels, params = problem.levels, (problem.arrays, problem.weights)
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        x_motion = jnp.asarray(rng.uniform(-3.5, 3.5, problem.arrays.pinned.shape))
+        uppers = (home_pose(problem.layout, problem.arrays), problem.x_top_init)
+        g, blocks = jax.jit(levels.motion_newton_terms)(x_motion, uppers, params)
+        reference = jax.grad(levels.motion_objective)(x_motion, (), uppers, params)
+        no_residuals = dataclasses.replace(problem.weights, collision=0.0, limits=0.0)
+        quadratic_only = levels.motion_newton_terms(x_motion, uppers, (problem.arrays, no_residuals))[0]
+        assert np.linalg.norm(reference - quadratic_only) > 1e-2 * np.linalg.norm(reference)  # the residuals count
+        np.testing.assert_allclose(g, reference, rtol=1e-10, atol=1e-10 * np.max(np.abs(reference)))
+        for a, b in zip(blocks, levels.motion_blocks(x_motion, uppers, params, False), strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
 
 
 @pytest.fixture(scope="module")

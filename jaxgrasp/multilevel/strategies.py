@@ -227,7 +227,10 @@ class BandedHessian:
 
     `blocks(x, uppers, params, exact) -> BandedBlocks`: the exact Hessian of the objective w.r.t. x when
     `exact` is True (used for sensitivities), a positive semi-definite one when False (used for Newton);
-    `damping` is added to the diagonal of the latter.
+    `damping` is added to the diagonal of the latter. `newton_terms(x, uppers, params) -> (gradient, blocks)`,
+    if given, returns the objective's gradient with the positive semi-definite blocks from one pass: for a
+    least-squares objective the Jacobian J that Gauss-Newton's 2 J^T J needs also gives the gradient 2 J^T r,
+    which saves the reverse pass of `jax.grad`.
 
     `dense=False` factors the blocks by a scan over the n block rows: O(n D^3) work, but n steps one after
     another. `dense=True` assembles the `(n D, n D)` matrix and factors it with one Cholesky: O(n^3 D^3) work in
@@ -237,6 +240,7 @@ class BandedHessian:
     blocks: Callable[[jax.Array, Any, Any, bool], BandedBlocks]
     damping: float = 1e-9
     dense: bool = False
+    newton_terms: Callable[[jax.Array, Any, Any], tuple[jax.Array, BandedBlocks]] | None = None
 
     def _factor(self, b: BandedBlocks):
         """A factor of the blocks' matrix (NaN where it is not positive definite), for `_solve`."""
@@ -249,15 +253,16 @@ class BandedHessian:
         y = jax.scipy.linalg.solve_triangular(factor, flat, lower=True)
         return jax.scipy.linalg.solve_triangular(factor, y, lower=True, trans="T").reshape(r.shape)
 
-    def _newton_blocks(self, x, uppers, params) -> BandedBlocks:
-        b = self.blocks(x, uppers, params, False)
-        return b._replace(diag=b.diag + self.damping * jnp.eye(x.shape[-1], dtype=x.dtype))
+    def _damped(self, b: BandedBlocks) -> BandedBlocks:
+        return b._replace(diag=b.diag + self.damping * jnp.eye(b.diag.shape[-1], dtype=b.diag.dtype))
 
     def newton_system(self, objective, lower_tangent, x, lowers, uppers, params):
         assert lower_tangent is None, "BandedHessian is for a level with no levels below it"
-        g = jax.grad(objective)(x, lowers, uppers, params)
-        factor = self._factor(self._newton_blocks(x, uppers, params))
-        return g, -self._solve(factor, g)
+        if self.newton_terms is None:
+            g, b = jax.grad(objective)(x, lowers, uppers, params), self.blocks(x, uppers, params, False)
+        else:
+            g, b = self.newton_terms(x, uppers, params)
+        return g, -self._solve(self._factor(self._damped(b)), g)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
@@ -272,7 +277,7 @@ class BandedHessian:
         exact_factor = self._factor(exact)
 
         def positive_semidefinite():
-            b = self._newton_blocks(x, uppers, params)
+            b = self._damped(self.blocks(x, uppers, params, False))
             return b, self._factor(b)
 
         # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration

@@ -74,20 +74,49 @@ class PlannerLevels:
     def motion_blocks(self, x_motion, uppers, params, exact: bool) -> BandedBlocks:
         """Time-step blocks of the motion Hessian: constant quadratic bands plus per-step collision/limits."""
         x_pose, x_top = uppers
-        arrays, w = params
+        arrays, _ = params
         q = terms.trajectory(arrays, x_motion, x_pose)
-        T, dof = q.shape
-        n = T - 1
-        dtype = q.dtype
         if exact:  # for the sensitivities: the true Hessian of each step's terms
             per_step = jax.vmap(jax.hessian(self.motion_step_terms), in_axes=(0, 0, None, None))(
-                q, jnp.arange(T), x_top, params
+                q, jnp.arange(q.shape[0]), x_top, params
             )
         else:  # for Newton: Gauss-Newton 2 J^T J of the step's residuals, positive semi-definite and cheaper
-            jac = jax.vmap(jax.jacfwd(self.motion_step_residuals), in_axes=(0, 0, None, None))(
-                q, jnp.arange(T), x_top, params
-            )
+            jac, _ = self._motion_step_jacobians(q, x_top, params)
             per_step = 2 * jnp.einsum("tri,trj->tij", jac, jac)
+        return self._motion_bands(per_step, params)
+
+    def motion_newton_terms(self, x_motion, uppers, params) -> tuple[jax.Array, BandedBlocks]:
+        """The motion objective's gradient and Gauss-Newton blocks from one Jacobian of the step residuals.
+
+        The step terms are sums of squares, so their gradient is 2 J^T r with the J that 2 J^T J needs; only the
+        quadratic smoothness and slowness terms are differentiated on their own (cheap: no kinematics).
+        """
+        x_pose, x_top = uppers
+        arrays, w = params
+        q = terms.trajectory(arrays, x_motion, x_pose)
+        jac, residuals = self._motion_step_jacobians(q, x_top, params)
+        velocity_weights = arrays.velocity_weights.astype(q.dtype)
+        quadratic = jax.grad(lambda q_: w.smooth * smoothness(q_) + w.slow * slowness(q_, velocity_weights))(q)
+        g_q = quadratic + 2 * jnp.einsum("tri,tr->ti", jac, residuals)
+        # Pinned entries hold keyframe values in q; their x_motion entries only see the placeholder term.
+        g = jnp.where(arrays.pinned, x_motion, g_q)
+        return g, self._motion_bands(2 * jnp.einsum("tri,trj->tij", jac, jac), params)
+
+    def _motion_step_jacobians(self, q, x_top, params):
+        """Every step's residual Jacobian `(T, R, dof)` and residuals `(T, R)` (the primal of the same pass)."""
+
+        def with_value(q_i, step):
+            r = self.motion_step_residuals(q_i, step, x_top, params)
+            return r, r
+
+        return jax.vmap(jax.jacfwd(with_value, has_aux=True))(q, jnp.arange(q.shape[0]))
+
+    def _motion_bands(self, per_step, params) -> BandedBlocks:
+        """The banded motion Hessian from the per-step blocks `(T, dof, dof)` of the limit and collision terms."""
+        arrays, w = params
+        T, dof = per_step.shape[:2]
+        n = T - 1
+        dtype = per_step.dtype
         # Smoothness 2 n^3 L^T L (L: second differences) as three scalar bands.
         band = _second_difference_bands(T).astype(dtype)
         eye = jnp.eye(dof, dtype=dtype)
@@ -172,7 +201,11 @@ class PlannerLevels:
             (
                 Level(
                     self.motion_objective,
-                    BandedHessian(self.motion_blocks, dense=options.motion_solver == "dense"),
+                    BandedHessian(
+                        self.motion_blocks,
+                        dense=options.motion_solver == "dense",
+                        newton_terms=self.motion_newton_terms,
+                    ),
                     NewtonOptions(max_steps=options.max_motion_iterations),
                     name="motion",
                 ),
