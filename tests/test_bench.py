@@ -185,7 +185,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
         (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
         (["--host-devices", "0"], "--host-devices 0: expected integers >= 1"),
-        (["--screen", "3"], "--screen '3': expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)"),
+        (["--screen", "3"], "--screen '3': expected ITERATIONS:KEEP, two integers >= 0 (e.g. 3:2 or 0:2)"),
         (["--screen", "3:0"], "--screen '3:0': screening keep = 0: expected an integer >= 1"),
         (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
         (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),

@@ -233,25 +233,29 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
     assert batch.compile_time_s == 0
     np.testing.assert_array_equal(batch.starts["objectives"], [single.objective for single in singles])
 
-    # Every start two top-level iterations, then the best one on to the cap (warm): on a CPU both rounds are runs
-    # of the one-start program (the cap is a traced argument), so screening compiles nothing either.
-    screened = problem.solve(x_top0=guesses, screen=Screening(iterations=2, keep=1))
-    assert screened.compile_time_s == 0
-    statuses = screened.starts["statuses"]
-    (kept,) = [i for i, s in enumerate(statuses) if s != "screened_out"]
-    assert screened.starts["best"] == kept and sum(s == "screened_out" for s in statuses) == 3
-    # Each batched start is its single solve: the screened-out ones stopped where theirs was after two iterations.
-    after_screening = [single.history["objective"][min(2, single.iterations)] for single in singles]
-    for i in set(range(4)) - {kept}:
-        np.testing.assert_allclose(screened.starts["objectives"][i], after_screening[i], rtol=1e-9)
-    # The kept one was the best there, and, continued from its grasp, keyframes and trajectory, it takes the steps
-    # of its uninterrupted solve.
-    assert after_screening[kept] <= min(after_screening) * (1 + 1e-9)
-    alone = singles[kept]
-    assert (screened.iterations, screened.status) == (alone.iterations, alone.status)
-    np.testing.assert_allclose(screened.objective, alone.objective, rtol=1e-9)
-    np.testing.assert_allclose(screened.history["objective"], alone.history["objective"], rtol=1e-9)
-    np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
+    # Every start two top-level iterations (or none: ranked at their guesses), then the best one on to the cap
+    # (warm): on a CPU both rounds are runs of the one-start program (the cap is a traced argument), so screening
+    # compiles nothing either.
+    for iterations in (2, 0):
+        screened = problem.solve(x_top0=guesses, screen=Screening(iterations=iterations, keep=1))
+        assert screened.compile_time_s == 0
+        statuses = screened.starts["statuses"]
+        (kept,) = [i for i, s in enumerate(statuses) if s != "screened_out"]
+        assert screened.starts["best"] == kept and sum(s == "screened_out" for s in statuses) == 3
+        # Each batched start is its single solve: the screened-out ones stopped where theirs was after screening.
+        after_screening = [single.history["objective"][min(iterations, single.iterations)] for single in singles]
+        for i in set(range(4)) - {kept}:
+            np.testing.assert_allclose(screened.starts["objectives"][i], after_screening[i], rtol=1e-9)
+        # The kept one was the best there, and, continued from its grasp, keyframes and trajectory, it takes the
+        # steps of its uninterrupted solve.
+        assert after_screening[kept] <= min(after_screening) * (1 + 1e-9)
+        alone = singles[kept]
+        assert (screened.iterations, screened.status) == (alone.iterations, alone.status)
+        np.testing.assert_allclose(screened.objective, alone.objective, rtol=1e-9)
+        # The continuation re-solves the levels below at its first point, from their solutions there: the same
+        # solutions within the lower tolerances, which moves the objective's ninth digit.
+        np.testing.assert_allclose(screened.history["objective"], alone.history["objective"], rtol=1e-8)
+        np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
 
 
 def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():

@@ -65,14 +65,17 @@ def test_kept_starts_join_both_rounds_the_others_are_screened_out():
     [
         ("3", "--screen '3': expected ITERATIONS:KEEP"),
         ("a:2", "--screen 'a:2': expected ITERATIONS:KEEP"),
-        ("0:2", "--screen '0:2': screening iterations = 0: expected an integer >= 1"),
+        ("-1:2", "--screen '-1:2': expected ITERATIONS:KEEP, two integers >= 0"),
         ("3:0", "--screen '3:0': screening keep = 0: expected an integer >= 1"),
     ],
 )
 def test_bad_screening_is_one_clear_error(text, message):
     with pytest.raises(ValueError, match="^" + message.replace("(", r"\(")):
         Screening.parse(text)
+    with pytest.raises(ValueError, match="screening iterations = -1: expected an integer >= 0"):
+        Screening(-1, 2)
 
 
 def test_screening_round_trips_through_its_text():
     assert Screening.parse("3:2") == Screening(3, 2) and str(Screening(3, 2)) == "3:2"
+    assert Screening.parse("0:2") == Screening(0, 2)  # ranked at the start guesses

@@ -29,23 +29,27 @@ SCREENED_OUT = 5
 
 @dataclasses.dataclass(frozen=True)
 class Screening:
-    """`iterations` top-level iterations for every start, then the full cap for the `keep` best."""
+    """`iterations` top-level iterations for every start, then the full cap for the `keep` best.
+
+    `iterations = 0` ranks the starts by their objective at the start guess, with the levels below solved for
+    it: the cheapest screen (a start's first lower-level solve, from home, is the largest share of its solve).
+    """
 
     iterations: int
     keep: int
 
     def __post_init__(self):
-        for name in ("iterations", "keep"):
+        for name, least in (("iterations", 0), ("keep", 1)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise JaxgraspError(f"screening {name} = {value!r}: expected an integer >= 1")
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise JaxgraspError(f"screening {name} = {value!r}: expected an integer >= {least}")
 
     @classmethod
     def parse(cls, text: str) -> Screening:
         """From "ITERATIONS:KEEP" (the CLI's `--screen 3:2`)."""
         parts = text.split(":")
         if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-            raise JaxgraspError(f"--screen {text!r}: expected ITERATIONS:KEEP, two positive integers (e.g. 3:2)")
+            raise JaxgraspError(f"--screen {text!r}: expected ITERATIONS:KEEP, two integers >= 0 (e.g. 3:2 or 0:2)")
         try:
             return cls(int(parts[0]), int(parts[1]))
         except JaxgraspError as err:
