@@ -350,8 +350,8 @@ def _bench(args) -> int:
 
 
 SCREEN_HELP = (
-    "screened multi-start: every start runs ITERATIONS top-level iterations, then only the KEEP best go on to the "
-    "full cap (e.g. 3:2; default: every start solved in full)"
+    "screened multi-start: every start runs ITERATIONS top-level iterations (0: ranked at its guess), then only the "
+    "KEEP best go on to the full cap (e.g. 3:2 or 0:2; default: every start solved in full)"
 )
 
 
