@@ -32,7 +32,8 @@ class Screening:
     """`iterations` top-level iterations for every start, then the full cap for the `keep` best.
 
     `iterations = 0` ranks the starts by their objective at the start guess, with the levels below solved for
-    it: the cheapest screen (a start's first lower-level solve, from home, is the largest share of its solve).
+    it: the cheapest screen. A start's first lower-level solve and first top-level iteration, from home and
+    straight lines, are over half its solve; this round spends the first of them only.
     """
 
     iterations: int
