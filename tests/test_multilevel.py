@@ -320,6 +320,53 @@ def test_banded_bottom_level_matches_dense(kind):
         assert rel_err(banded["grad"](jnp.asarray(z)), df_d) < 1e-8
 
 
+def ring_objective(X, lowers, uppers, params):
+    """0.5 w ||D2 X||^2 + sum_i (||X_i||^2 - 1)^2 + 0.5 ||X - target||^2: a least-squares penalty whose residuals
+    stay large at the minimum (the target lies far outside the unit circles) and whose Hessian is indefinite
+    inside them."""
+    acc = X[2:] - 2.0 * X[1:-1] + X[:-2]
+    s = jnp.sum(X**2, axis=-1)
+    return 0.5 * W_SMOOTH * jnp.sum(acc**2) + jnp.sum((s - 1.0) ** 2) + 0.5 * jnp.sum((X - params) ** 2)
+
+
+def ring_blocks(X, uppers, params, exact: bool) -> BandedBlocks:
+    """Exact blocks: 4 (s - 1) I + 8 X X' per step; positive semi-definite (exact=False): Gauss-Newton's 8 X X'."""
+    del uppers, params
+    eye = jnp.eye(DIM)
+    s = jnp.sum(X**2, axis=-1)
+    per_step = 8.0 * X[:, :, None] * X[:, None, :] + (4.0 * (s - 1.0))[:, None, None] * eye * exact
+    i = np.arange(N_STEPS)
+    diag = W_SMOOTH * T_K[i, i][:, None, None] * eye + eye + per_step
+    sub1 = W_SMOOTH * T_K[i, np.maximum(i - 1, 0)][:, None, None] * eye
+    sub2 = W_SMOOTH * T_K[i, np.maximum(i - 2, 0)][:, None, None] * eye
+    return BandedBlocks(diag, sub1, sub2)
+
+
+def test_exact_banded_newton_steps_where_positive_definite_and_gauss_newton_ones_elsewhere():
+    target = jnp.asarray(np.random.default_rng(5).normal(size=(N_STEPS, DIM)) * 3.0)
+    exact_newton = BandedHessian(ring_blocks, exact_newton=True)
+    dense_hessian = jax.hessian(lambda v: ring_objective(v.reshape(N_STEPS, DIM), (), (), target))
+    system = jax.jit(lambda h, X: h.newton_system(ring_objective, None, X, (), (), target), static_argnums=0)
+    rng = np.random.default_rng(6)
+    outside, inside = 2.0 + rng.normal(size=(N_STEPS, DIM)), 0.1 * rng.normal(size=(N_STEPS, DIM))
+    for X, exact in ((outside, True), (inside, False)):
+        X = jnp.asarray(X)
+        hess = dense_hessian(X.reshape(-1))
+        assert bool(np.all(np.linalg.eigvalsh(hess) > 0)) == exact  # exact blocks usable only outside
+        model = hess if exact else banded_to_dense(exact_newton._damped(ring_blocks(X, (), target, False)))
+        g, d = system(exact_newton, X)
+        np.testing.assert_allclose(g, jax.grad(ring_objective)(X, (), (), target), rtol=1e-12)
+        np.testing.assert_allclose(d.reshape(-1), -np.linalg.solve(model, g.reshape(-1)), rtol=1e-8, atol=1e-12)
+
+    # Large residuals at the minimum: Gauss-Newton converges linearly, the exact blocks quadratically.
+    stats = {}
+    for name, hessian in (("exact", exact_newton), ("gauss_newton", BandedHessian(ring_blocks))):
+        level = Level(ring_objective, hessian, NewtonOptions(max_steps=60))
+        stats[name] = jax.jit(MultilevelProblem((level,)).solve)(jnp.asarray(outside), (), target, (1e-10,)).stats
+    assert stats["exact"].status == Status.CONVERGED and stats["exact"].iterations <= 15
+    assert stats["gauss_newton"].status == Status.MAX_STEPS  # linear convergence: short of the tolerance after 60
+
+
 def separable_objective(x, lowers, uppers, params):
     """Three independent 2-vectors, each coupled only to the upper variable u: nonconvex, block diagonal."""
     (u,) = uppers

@@ -12,7 +12,8 @@ import pytest
 
 from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, Weights, replan
 from jaxgrasp.errors import JaxgraspError
-from jaxgrasp.planner import starts
+from jaxgrasp.multilevel import banded_to_dense
+from jaxgrasp.planner import starts, terms
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.solve import home_pose
 from jaxgrasp.scene import scene_from_dict
@@ -103,23 +104,45 @@ def test_warm_rederivatives_continue_the_plans_own_branch(gradient_problem):
     assert np.linalg.norm(grad - fd) <= 1e-5 * np.linalg.norm(fd), (grad, fd)
 
 
-def test_the_motion_levels_one_pass_gradient_and_blocks_are_its_autodiff_ones(gradient_problem):
-    """The motion Newton system takes its gradient from the Gauss-Newton Jacobian (2 J^T r): it is jax.grad's,
-    and the blocks are the Gauss-Newton ones, on trajectories that hit the table, the obstacle and joint limits."""
+def test_the_motion_levels_one_pass_gradients_and_blocks_are_their_autodiff_ones(gradient_problem):
+    """The motion Newton systems take the gradient from the pass that gives their blocks: jax.grad's, with the
+    exact Hessian's blocks (forward over reverse per step) or Gauss-Newton's (2 J^T J, 2 J^T r), each against the
+    whole trajectory's autodiff, on trajectories that hit the table, the obstacle and joint limits."""
     problem = gradient_problem
-    levels, params = problem.levels, (problem.arrays, problem.weights)
+    levels, params, arrays = problem.levels, (problem.arrays, problem.weights), problem.arrays
+    uppers = (home_pose(problem.layout, arrays), problem.x_top_init)
+    shape = arrays.pinned.shape
+    objective = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, params)  # noqa: E731
+
+    def gauss_newton_model(x_motion):  # the quadratic terms plus the squared residuals linearised at x_motion
+        def residuals(v):
+            q = terms.trajectory(arrays, v.reshape(shape), uppers[0])
+            steps = jnp.arange(q.shape[0])
+            return jax.vmap(lambda q_i, s: levels.motion_step_residuals(q_i, s, uppers[1], params))(q, steps).ravel()
+
+        x0, r0 = x_motion.ravel(), residuals(x_motion.ravel())
+        no_residuals = (arrays, dataclasses.replace(problem.weights, collision=0.0, limits=0.0))
+        quadratic = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, no_residuals)  # noqa: E731
+        return lambda v: quadratic(v) + jnp.sum(jnp.square(r0 + jax.jvp(residuals, (x0,), (v - x0,))[1]))
+
+    terms_fn = jax.jit(levels.motion_newton_terms, static_argnums=3)
     rng = np.random.default_rng(0)
     for _ in range(2):
-        x_motion = jnp.asarray(rng.uniform(-3.5, 3.5, problem.arrays.pinned.shape))
-        uppers = (home_pose(problem.layout, problem.arrays), problem.x_top_init)
-        g, blocks = jax.jit(levels.motion_newton_terms)(x_motion, uppers, params)
-        reference = jax.grad(levels.motion_objective)(x_motion, (), uppers, params)
+        x_motion = jnp.asarray(rng.uniform(-3.5, 3.5, shape))
+        reference = jax.grad(objective)(x_motion.ravel()).reshape(shape)
         no_residuals = dataclasses.replace(problem.weights, collision=0.0, limits=0.0)
-        quadratic_only = levels.motion_newton_terms(x_motion, uppers, (problem.arrays, no_residuals))[0]
+        quadratic_only = levels.motion_newton_terms(x_motion, uppers, (arrays, no_residuals), False)[0]
         assert np.linalg.norm(reference - quadratic_only) > 1e-2 * np.linalg.norm(reference)  # the residuals count
-        np.testing.assert_allclose(g, reference, rtol=1e-10, atol=1e-10 * np.max(np.abs(reference)))
-        for a, b in zip(blocks, levels.motion_blocks(x_motion, uppers, params, False), strict=True):
-            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+        hessians = {
+            True: jax.hessian(objective)(x_motion.ravel()),
+            False: jax.hessian(gauss_newton_model(x_motion))(x_motion.ravel()),
+        }
+        assert np.linalg.norm(hessians[True] - hessians[False]) > 1e-3 * np.linalg.norm(hessians[True])
+        for exact, hessian in hessians.items():
+            g, blocks = terms_fn(x_motion, uppers, params, exact)
+            np.testing.assert_allclose(g, reference, rtol=1e-10, atol=1e-10 * np.max(np.abs(reference)))
+            dense = banded_to_dense(blocks)
+            np.testing.assert_allclose(dense, hessian, rtol=1e-9, atol=1e-9 * np.max(np.abs(hessian)))
 
 
 @pytest.fixture(scope="module")
@@ -303,6 +326,10 @@ def problem():
         (lambda p: p.options.replace(smooth=-1), "PlanOptions.smooth = -1: expected a non-negative number"),
         (lambda p: p.options.replace(max_iteration=3), "PlanOptions.max_iteration: unknown solver option (did you"),
         (lambda p: p.options.replace(motion_solver="qr"), 'PlanOptions.motion_solver = "qr": expected "banded"'),
+        (
+            lambda p: p.options.replace(motion_hessian="bfgs"),
+            'PlanOptions.motion_hessian = "bfgs": expected "exact" or "gauss_newton"',
+        ),
         (lambda p: p.options.replace(weights=3), "PlanOptions.weights: expected a Weights, got int"),
         (lambda p: PlanOptions(max_iterations=-5), "PlanOptions.max_iterations = -5: expected an integer from 0 to"),
         (lambda p: Screening(3, 0), "screening keep = 0: expected an integer >= 1"),

@@ -73,6 +73,12 @@ def bounded_step(d: jax.Array, max_step: float, scale: tuple[float, ...] | None 
     return d * jnp.minimum(1.0, max_step / jnp.maximum(largest, jnp.finfo(d.dtype).tiny))
 
 
+def _finite(tree) -> jax.Array:
+    """Whether every entry of a pytree is finite (a Cholesky factor is NaN where its matrix is not positive
+    definite)."""
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(a)) for a in jax.tree.leaves(tree)]))
+
+
 @dataclasses.dataclass(frozen=True)
 class DenseHessian:
     """Dense Newton system for a flat variable vector `(d,)`.
@@ -226,11 +232,16 @@ class BandedHessian:
     """Newton system for a trajectory variable `(n, D)` from time-step Hessian blocks.
 
     `blocks(x, uppers, params, exact) -> BandedBlocks`: the exact Hessian of the objective w.r.t. x when
-    `exact` is True (used for sensitivities), a positive semi-definite one when False (used for Newton);
-    `damping` is added to the diagonal of the latter. `newton_terms(x, uppers, params) -> (gradient, blocks)`,
-    if given, returns the objective's gradient with the positive semi-definite blocks from one pass: for a
-    least-squares objective the Jacobian J that Gauss-Newton's 2 J^T J needs also gives the gradient 2 J^T r,
-    which saves the reverse pass of `jax.grad`.
+    `exact` is True (sensitivities; Newton with `exact_newton`), a positive semi-definite one when False (Newton);
+    `damping` is added to the diagonal of the blocks Newton factors. `newton_terms(x, uppers, params, exact) ->
+    (gradient, blocks)`, if given, returns the objective's gradient with the same blocks from one pass (for a
+    least-squares objective the Jacobian J that Gauss-Newton's 2 J^T J needs also gives the gradient 2 J^T r;
+    a forward-over-reverse Hessian carries the gradient too), which saves the separate `jax.grad`.
+
+    `exact_newton`: Newton steps from the exact blocks where their matrix is positive definite (its Cholesky
+    factor is finite), from the positive semi-definite ones elsewhere. Where penalty residuals stay large at
+    the minimum (a trajectory pressed against an obstacle by its smoothness), Gauss-Newton's blocks leave out
+    their curvature and Newton converges only linearly; the exact blocks converge quadratically near the minimum.
 
     `dense=False` factors the blocks by a scan over the n block rows: O(n D^3) work, but n steps one after
     another. `dense=True` assembles the `(n D, n D)` matrix and factors it with one Cholesky: O(n^3 D^3) work in
@@ -240,7 +251,8 @@ class BandedHessian:
     blocks: Callable[[jax.Array, Any, Any, bool], BandedBlocks]
     damping: float = 1e-9
     dense: bool = False
-    newton_terms: Callable[[jax.Array, Any, Any], tuple[jax.Array, BandedBlocks]] | None = None
+    newton_terms: Callable[[jax.Array, Any, Any, bool], tuple[jax.Array, BandedBlocks]] | None = None
+    exact_newton: bool = False
 
     def _factor(self, b: BandedBlocks):
         """A factor of the blocks' matrix (NaN where it is not positive definite), for `_solve`."""
@@ -258,11 +270,19 @@ class BandedHessian:
 
     def newton_system(self, objective, lower_tangent, x, lowers, uppers, params):
         assert lower_tangent is None, "BandedHessian is for a level with no levels below it"
+        exact = self.exact_newton
         if self.newton_terms is None:
-            g, b = jax.grad(objective)(x, lowers, uppers, params), self.blocks(x, uppers, params, False)
+            g, b = jax.grad(objective)(x, lowers, uppers, params), self.blocks(x, uppers, params, exact)
         else:
-            g, b = self.newton_terms(x, uppers, params)
-        return g, -self._solve(self._factor(self._damped(b)), g)
+            g, b = self.newton_terms(x, uppers, params, exact)
+        factor = self._factor(self._damped(b))
+        if exact:  # static
+            factor = jax.lax.cond(
+                _finite(factor),
+                lambda: factor,
+                lambda: self._factor(self._damped(self.blocks(x, uppers, params, False))),
+            )
+        return g, -self._solve(factor, g)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
@@ -282,8 +302,7 @@ class BandedHessian:
 
         # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration
         # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
-        usable = jnp.all(jnp.stack([jnp.all(jnp.isfinite(a)) for a in jax.tree.leaves(exact_factor)]))
-        b, factor = jax.lax.cond(usable, lambda: (exact, exact_factor), positive_semidefinite)
+        b, factor = jax.lax.cond(_finite(exact_factor), lambda: (exact, exact_factor), positive_semidefinite)
         return jax.lax.custom_linear_solve(
             lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: self._solve(factor, r), symmetric=True
         )

@@ -73,34 +73,29 @@ class PlannerLevels:
 
     def motion_blocks(self, x_motion, uppers, params, exact: bool) -> BandedBlocks:
         """Time-step blocks of the motion Hessian: constant quadratic bands plus per-step collision/limits."""
-        x_pose, x_top = uppers
-        arrays, _ = params
-        q = terms.trajectory(arrays, x_motion, x_pose)
-        if exact:  # for the sensitivities: the true Hessian of each step's terms
-            per_step = jax.vmap(jax.hessian(self.motion_step_terms), in_axes=(0, 0, None, None))(
-                q, jnp.arange(q.shape[0]), x_top, params
-            )
-        else:  # for Newton: Gauss-Newton 2 J^T J of the step's residuals, positive semi-definite and cheaper
-            jac, _ = self._motion_step_jacobians(q, x_top, params)
-            per_step = 2 * jnp.einsum("tri,trj->tij", jac, jac)
-        return self._motion_bands(per_step, params)
+        return self.motion_newton_terms(x_motion, uppers, params, exact)[1]
 
-    def motion_newton_terms(self, x_motion, uppers, params) -> tuple[jax.Array, BandedBlocks]:
-        """The motion objective's gradient and Gauss-Newton blocks from one Jacobian of the step residuals.
+    def motion_newton_terms(self, x_motion, uppers, params, exact: bool) -> tuple[jax.Array, BandedBlocks]:
+        """The motion objective's gradient and Hessian blocks, the per-step terms' part of both from one pass.
 
-        The step terms are sums of squares, so their gradient is 2 J^T r with the J that 2 J^T J needs; only the
-        quadratic smoothness and slowness terms are differentiated on their own (cheap: no kinematics).
+        `exact`: the true Hessian of each step's terms, with their gradient, from one forward-over-reverse pass.
+        Otherwise Gauss-Newton's 2 J^T J of the step residuals (positive semi-definite), and since the step
+        terms are sums of squares, their gradient 2 J^T r from the same Jacobian. Only the quadratic smoothness
+        and slowness terms are differentiated on their own (cheap: no kinematics).
         """
         x_pose, x_top = uppers
         arrays, w = params
         q = terms.trajectory(arrays, x_motion, x_pose)
-        jac, residuals = self._motion_step_jacobians(q, x_top, params)
+        if exact:
+            per_step, g_steps = self._motion_step_hessians(q, x_top, params)
+        else:
+            jac, residuals = self._motion_step_jacobians(q, x_top, params)
+            per_step, g_steps = 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
         velocity_weights = arrays.velocity_weights.astype(q.dtype)
         quadratic = jax.grad(lambda q_: w.smooth * smoothness(q_) + w.slow * slowness(q_, velocity_weights))(q)
-        g_q = quadratic + 2 * jnp.einsum("tri,tr->ti", jac, residuals)
         # Pinned entries hold keyframe values in q; their x_motion entries only see the placeholder term.
-        g = jnp.where(arrays.pinned, x_motion, g_q)
-        return g, self._motion_bands(2 * jnp.einsum("tri,trj->tij", jac, jac), params)
+        g = jnp.where(arrays.pinned, x_motion, quadratic + g_steps)
+        return g, self._motion_bands(per_step, params)
 
     def _motion_step_jacobians(self, q, x_top, params):
         """Every step's residual Jacobian `(T, R, dof)` and residuals `(T, R)` (the primal of the same pass)."""
@@ -108,6 +103,15 @@ class PlannerLevels:
         def with_value(q_i, step):
             r = self.motion_step_residuals(q_i, step, x_top, params)
             return r, r
+
+        return jax.vmap(jax.jacfwd(with_value, has_aux=True))(q, jnp.arange(q.shape[0]))
+
+    def _motion_step_hessians(self, q, x_top, params):
+        """Every step's terms' Hessian `(T, dof, dof)` and gradient `(T, dof)` (the primal of the same pass)."""
+
+        def with_value(q_i, step):
+            g = jax.grad(self.motion_step_terms)(q_i, step, x_top, params)
+            return g, g
 
         return jax.vmap(jax.jacfwd(with_value, has_aux=True))(q, jnp.arange(q.shape[0]))
 
@@ -205,6 +209,7 @@ class PlannerLevels:
                         self.motion_blocks,
                         dense=options.motion_solver == "dense",
                         newton_terms=self.motion_newton_terms,
+                        exact_newton=options.motion_hessian == "exact",
                     ),
                     NewtonOptions(max_steps=options.max_motion_iterations),
                     name="motion",

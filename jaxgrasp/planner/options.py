@@ -16,6 +16,8 @@ from ..scene.fields import scene_label, show
 
 # How the motion level solves its block-banded Newton systems (multilevel.BandedHessian's `dense`).
 MOTION_SOLVERS = ("banded", "dense")
+# Which blocks the motion level's Newton steps factor (multilevel.BandedHessian's `exact_newton`).
+MOTION_HESSIANS = ("exact", "gauss_newton")
 # How a group of starts solved together runs its Newton loops (planner.solve.solve_group).
 BATCH_LOOPS = ("flat", "nested")
 # Upper bounds of the integer options: past them a plan's histories and trial batches outgrow any memory.
@@ -85,6 +87,10 @@ class PlanOptions:
     hinge_step: bool = True
     line_search_trials: int = 1  # top level: step sizes tried at once per line-search round (NewtonOptions)
     motion_solver: str = "banded"  # motion level's Newton systems: "banded" (block scans) or "dense" (one Cholesky)
+    # motion level's Newton steps: "gauss_newton" (2 J^T J: cheap steps, but only linear convergence where the
+    # penalties stay active at the minimum) or "exact" (the exact Hessian where it is positive definite, else
+    # Gauss-Newton's: about half the steps at about 1.8 times the cost each; docs/method.md)
+    motion_hessian: str = "gauss_newton"
     batch_loop: str = "nested"  # starts solved together: "nested" (vmapped loops, lockstep) or "flat" (one loop)
     system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
     seed: int = 0  # multi-start perturbations
@@ -127,6 +133,7 @@ class PlanOptions:
 
 _WEIGHT_NAMES = frozenset(f.name for f in dataclasses.fields(Weights))
 _STATIC_NAMES = frozenset(f.name for f in dataclasses.fields(PlanOptions)) - {"weights"}
+_CHOICES = {"motion_solver": MOTION_SOLVERS, "motion_hessian": MOTION_HESSIANS, "batch_loop": BATCH_LOOPS}
 
 
 def _checked(key: str, value, where: str, error: type):
@@ -149,8 +156,8 @@ def _checked(key: str, value, where: str, error: type):
         if not is_number or not value > 0:
             raise refuse(f"a positive number ({'rad' if key == 'max_pose_step' else 'm'})")
         return float(value)
-    if key in ("motion_solver", "batch_loop"):
-        allowed = MOTION_SOLVERS if key == "motion_solver" else BATCH_LOOPS
+    if key in _CHOICES:
+        allowed = _CHOICES[key]
         if value not in allowed:
             raise refuse(" or ".join(f'"{name}"' for name in allowed))
         return value
