@@ -113,6 +113,7 @@ def test_the_motion_levels_one_pass_gradients_and_blocks_are_their_autodiff_ones
     uppers = (home_pose(problem.layout, arrays), problem.x_top_init)
     shape = arrays.pinned.shape
     objective = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, params)  # noqa: E731
+    quadratic_only = (arrays, dataclasses.replace(problem.weights, collision=0.0, limits=0.0))
 
     def gauss_newton_model(x_motion):  # the quadratic terms plus the squared residuals linearised at x_motion
         def residuals(v):
@@ -121,8 +122,7 @@ def test_the_motion_levels_one_pass_gradients_and_blocks_are_their_autodiff_ones
             return jax.vmap(lambda q_i, s: levels.motion_step_residuals(q_i, s, uppers[1], params))(q, steps).ravel()
 
         x0, r0 = x_motion.ravel(), residuals(x_motion.ravel())
-        no_residuals = (arrays, dataclasses.replace(problem.weights, collision=0.0, limits=0.0))
-        quadratic = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, no_residuals)  # noqa: E731
+        quadratic = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, quadratic_only)  # noqa: E731
         return lambda v: quadratic(v) + jnp.sum(jnp.square(r0 + jax.jvp(residuals, (x0,), (v - x0,))[1]))
 
     terms_fn = jax.jit(levels.motion_newton_terms, static_argnums=3)
@@ -130,9 +130,8 @@ def test_the_motion_levels_one_pass_gradients_and_blocks_are_their_autodiff_ones
     for _ in range(2):
         x_motion = jnp.asarray(rng.uniform(-3.5, 3.5, shape))
         reference = jax.grad(objective)(x_motion.ravel()).reshape(shape)
-        no_residuals = dataclasses.replace(problem.weights, collision=0.0, limits=0.0)
-        quadratic_only = levels.motion_newton_terms(x_motion, uppers, (arrays, no_residuals), False)[0]
-        assert np.linalg.norm(reference - quadratic_only) > 1e-2 * np.linalg.norm(reference)  # the residuals count
+        quadratic_gradient = levels.motion_newton_terms(x_motion, uppers, quadratic_only, False)[0]
+        assert np.linalg.norm(reference - quadratic_gradient) > 1e-2 * np.linalg.norm(reference)  # residuals count
         hessians = {
             True: jax.hessian(objective)(x_motion.ravel()),
             False: jax.hessian(gauss_newton_model(x_motion))(x_motion.ravel()),
