@@ -115,33 +115,33 @@ def test_the_motion_levels_one_pass_gradients_and_blocks_are_their_autodiff_ones
     objective = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, params)  # noqa: E731
     quadratic_only = (arrays, dataclasses.replace(problem.weights, collision=0.0, limits=0.0))
 
-    def gauss_newton_model(x_motion):  # the quadratic terms plus the squared residuals linearised at x_motion
-        def residuals(v):
-            q = terms.trajectory(arrays, v.reshape(shape), uppers[0])
-            steps = jnp.arange(q.shape[0])
-            return jax.vmap(lambda q_i, s: levels.motion_step_residuals(q_i, s, uppers[1], params))(q, steps).ravel()
+    def residuals(v):
+        q = terms.trajectory(arrays, v.reshape(shape), uppers[0])
+        steps = jnp.arange(q.shape[0])
+        return jax.vmap(lambda q_i, s: levels.motion_step_residuals(q_i, s, uppers[1], params))(q, steps).ravel()
 
-        x0, r0 = x_motion.ravel(), residuals(x_motion.ravel())
+    @jax.jit
+    def gauss_newton_hessian(x0):  # of the quadratic terms plus the squared residuals linearised at x0
         quadratic = lambda v: levels.motion_objective(v.reshape(shape), (), uppers, quadratic_only)  # noqa: E731
-        return lambda v: quadratic(v) + jnp.sum(jnp.square(r0 + jax.jvp(residuals, (x0,), (v - x0,))[1]))
+        model = lambda v: quadratic(v) + jnp.sum(jnp.square(residuals(x0) + jax.jvp(residuals, (x0,), (v - x0,))[1]))  # noqa: E731
+        return jax.hessian(model)(x0)
 
+    # Jitted: the trajectory's Hessians op by op took minutes.
+    gradient, hessian = jax.jit(jax.grad(objective)), jax.jit(jax.hessian(objective))
     terms_fn = jax.jit(levels.motion_newton_terms, static_argnums=3)
     rng = np.random.default_rng(0)
     for _ in range(2):
         x_motion = jnp.asarray(rng.uniform(-3.5, 3.5, shape))
-        reference = jax.grad(objective)(x_motion.ravel()).reshape(shape)
+        reference = gradient(x_motion.ravel()).reshape(shape)
         quadratic_gradient = levels.motion_newton_terms(x_motion, uppers, quadratic_only, False)[0]
         assert np.linalg.norm(reference - quadratic_gradient) > 1e-2 * np.linalg.norm(reference)  # residuals count
-        hessians = {
-            True: jax.hessian(objective)(x_motion.ravel()),
-            False: jax.hessian(gauss_newton_model(x_motion))(x_motion.ravel()),
-        }
+        hessians = {True: hessian(x_motion.ravel()), False: gauss_newton_hessian(x_motion.ravel())}
         assert np.linalg.norm(hessians[True] - hessians[False]) > 1e-3 * np.linalg.norm(hessians[True])
-        for exact, hessian in hessians.items():
+        for exact, expected in hessians.items():
             g, blocks = terms_fn(x_motion, uppers, params, exact)
             np.testing.assert_allclose(g, reference, rtol=1e-10, atol=1e-10 * np.max(np.abs(reference)))
             dense = banded_to_dense(blocks)
-            np.testing.assert_allclose(dense, hessian, rtol=1e-9, atol=1e-9 * np.max(np.abs(hessian)))
+            np.testing.assert_allclose(dense, expected, rtol=1e-9, atol=1e-9 * np.max(np.abs(expected)))
 
 
 @pytest.fixture(scope="module")
