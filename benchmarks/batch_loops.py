@@ -1,12 +1,14 @@
-"""Flat against nested batch loops, side by side in one process: the same starts, the same device.
+"""Flat against nested batch loops (and line-search trials), side by side in one process: the same starts,
+the same device.
 
-Every (loop, K) batch is compiled first, several at once in threads (the compiles take minutes on a GPU and
+Every (loop, trials, K) batch is compiled first, several at once in threads (the compiles take minutes on a GPU and
 overlap well), then the batches are solved one after the other, each `--repeats` times, so no timed solve
 shares the device with a compile or another solve. Prints one line per batch, with the device memory XLA
 assigns its program, and, with `--out`, writes the rows as JSON. `--repeats 0` only compiles: the memory of
 each K, to size a batch before a device is at hand.
 
     python3 benchmarks/batch_loops.py --platform gpu --dtype float32 --starts 1 64 1024 --loops flat nested
+    python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --line-search-trials 1 8
 """
 
 from __future__ import annotations
@@ -36,9 +38,21 @@ def main() -> None:
     parser.add_argument(
         "--system-quorum", type=float, default=0.0, help="flat loop: waiting share before top-level systems run"
     )
-    parser.add_argument("--line-search-trials", type=int, default=None, help="top level (default: the device's)")
+    parser.add_argument(
+        "--line-search-trials",
+        type=int,
+        nargs="+",
+        default=[None],
+        help="top level's step sizes per round, one batch of each (default: the device's)",
+    )
     parser.add_argument(
         "--repeats", type=int, default=3, help="timed solves per batch (the median is reported); 0: compile only"
+    )
+    parser.add_argument(
+        "--repeat-seconds",
+        type=float,
+        default=float("inf"),
+        help="no further repeat of a batch once its solves took this long (the big batches of a short device call)",
     )
     parser.add_argument("--motion-solver", choices=("banded", "dense"), default=None, help="default: the device's")
     parser.add_argument(
@@ -63,61 +77,75 @@ def main() -> None:
         scene = with_steps(scene, args.steps)
     # The quorum through the scene's solver table, which the bench's own options read.
     scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
+    # A variant is (loop, line-search trials); each is one problem, compiled for each of its K.
+    variants = list(itertools.product(args.loops, args.line_search_trials))
     problems = {
-        loop: bench_problem(
+        (loop, trials): bench_problem(
             scene,
             BenchSettings(
                 tuple(args.starts),
                 max_iterations=args.max_iterations,
-                line_search_trials=args.line_search_trials,
+                line_search_trials=trials,
                 motion_solver=args.motion_solver,
                 batch_loop=loop,
             ),
         )
-        for loop in args.loops
+        for loop, trials in variants
     }
     chunk = "auto" if args.chunk is None else (args.chunk or None)
     nested_starts = args.starts if args.nested_starts is None else args.nested_starts
     # Smallest batches first, so that a run cut short still has its side-by-side pairs.
     batches = sorted(
         (
-            (loop, k)
-            for loop, k in itertools.product(args.loops, sorted(set(args.starts) | set(nested_starts)))
-            if k in (nested_starts if loop == "nested" else args.starts)
+            (variant, k)
+            for variant, k in itertools.product(variants, sorted(set(args.starts) | set(nested_starts)))
+            if k in (nested_starts if variant[0] == "nested" else args.starts)
         ),
         key=lambda b: b[1],
     )
+
+    def compile_batch(batch):
+        # A batch that cannot be built (too large for the device, or out of memory while XLA autotunes it beside
+        # other compiles) is reported and left out; the others still run.
+        try:
+            return compile_starts(problems[batch[0]], batch[1], chunk=chunk)
+        except (jax.errors.JaxRuntimeError, ValueError) as error:
+            print(f"{_label(batch[0])} K={batch[1]}: left out, {str(error).splitlines()[0]}", flush=True)
+            return None
+
     t0 = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-        compile_s = dict(
-            zip(batches, pool.map(lambda b: compile_starts(problems[b[0]], b[1], chunk=chunk), batches), strict=True)
-        )
+        compile_s = dict(zip(batches, pool.map(compile_batch, batches), strict=True))
+    batches = [b for b in batches if compile_s[b] is not None]
     print(f"compiled {len(batches)} batches in {time.perf_counter() - t0:.0f} s", flush=True)
-    memory = {(loop, k): starts_memory(problems[loop], k, chunk=chunk) for loop, k in batches}  # compiled above
-    for loop, k in batches:
-        m = memory[loop, k]
+    memory = {(v, k): starts_memory(problems[v], k, chunk=chunk) for v, k in batches}  # compiled above
+    for v, k in batches:
+        m = memory[v, k]
         print(
-            f"{loop} K={k}: device memory {m['temp'] / 2**20:.1f} MiB temporaries, "
+            f"{_label(v)} K={k}: device memory {m['temp'] / 2**20:.1f} MiB temporaries, "
             f"{(m['argument'] + m['output']) / 2**20:.2f} MiB arguments and outputs",
             flush=True,
         )
     if args.repeats == 0:
         if args.out:
-            rows = [dict(loop=loop, K=k, compile_s=compile_s[loop, k], memory=memory[loop, k]) for loop, k in batches]
+            rows = [dict(loop=v[0], K=k, compile_s=compile_s[v, k], memory=memory[v, k]) for v, k in batches]
             Path(args.out).write_text(json.dumps(rows, indent=1))
         return
     rows = []
-    for loop, k in batches:
-        runs = [solve_starts(problems[loop], k, chunk=chunk) for _ in range(args.repeats)]
+    for v, k in batches:
+        runs = []
+        while len(runs) < args.repeats and sum(r.solve_s for r in runs) < args.repeat_seconds:
+            runs.append(solve_starts(problems[v], k, chunk=chunk))
         out = runs[0]
         walls = [r.solve_s for r in runs]
         row = dict(
-            loop=loop,
+            loop=v[0],
+            variant=_label(v),
             K=k,
             wall_s=statistics.median(walls),
             walls_s=walls,
-            compile_s=compile_s[loop, k],
-            memory=memory[loop, k],
+            compile_s=compile_s[v, k],
+            memory=memory[v, k],
             successes=int(out.success.sum()),
             iterations_median=float(np.median(out.iterations)),
             iterations_max=int(out.iterations.max()),
@@ -125,7 +153,7 @@ def main() -> None:
             objectives=[float(f) for f in out.objective],
             statuses=list(out.status),
             options={
-                name: getattr(problems[loop].options, name)
+                name: getattr(problems[v].options, name)
                 for name in ("line_search_trials", "motion_solver", "batch_loop", "system_quorum", "max_iterations")
             },
             device=jax.devices()[0].device_kind,
@@ -134,7 +162,7 @@ def main() -> None:
         )
         rows.append(row)
         print(
-            f"{loop} K={k}: {row['wall_s']:.3f} s median of {len(walls)} "
+            f"{_label(v)} K={k}: {row['wall_s']:.3f} s median of {len(walls)} "
             f"({', '.join(f'{w:.3f}' for w in walls)}), compile {row['compile_s']:.0f} s, "
             f"{row['successes']}/{k} succeeded, top-level iterations median {row['iterations_median']:.0f} "
             f"max {row['iterations_max']}, best objective {row['best_objective']:.7g}",
@@ -142,11 +170,16 @@ def main() -> None:
         )
         if args.out:  # after every batch, so that a run cut short keeps its finished rows
             Path(args.out).write_text(json.dumps(rows, indent=1))
-    for loop in args.loops:
-        base = next((r["wall_s"] for r in rows if r["loop"] == loop and r["K"] == 1), None)
+    for v in variants:
+        base = next((r["wall_s"] for r in rows if r["variant"] == _label(v) and r["K"] == 1), None)
         for r in rows:
-            if r["loop"] == loop and base:
-                print(f"{loop} K={r['K']}: {r['wall_s'] / base:.2f} x its K = 1")
+            if r["variant"] == _label(v) and base:
+                print(f"{_label(v)} K={r['K']}: {r['wall_s'] / base:.2f} x its K = 1")
+
+
+def _label(variant) -> str:
+    loop, trials = variant
+    return loop if trials is None else f"{loop} trials={trials}"
 
 
 if __name__ == "__main__":
