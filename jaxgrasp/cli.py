@@ -440,10 +440,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--batch-loop",
-        choices=("flat", "nested"),
+        choices=("auto", "flat", "nested"),
         default=None,
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
-        "(default: the scene's, else nested)",
+        "(default: the scene's, else auto: nested for one start a group, flat for more)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

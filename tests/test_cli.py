@@ -136,7 +136,7 @@ def test_console_script_error_has_no_traceback():
     [
         ("line_search_trials = 0", "solver.line_search_trials = 0: expected an integer from 1 to 64"),
         ('motion_solver = "sparse"', 'solver.motion_solver = "sparse": expected "banded" or "dense"'),
-        ("batch_loop = 1", 'solver.batch_loop = 1: expected "flat" or "nested"'),
+        ("batch_loop = 1", 'solver.batch_loop = 1: expected "auto", "flat" or "nested"'),
         ("system_quorum = 2", "solver.system_quorum = 2: expected a number from 0 to 1"),
         ("max_pose_step = 0", "solver.max_pose_step = 0: expected a positive number (rad)"),
         ("max_grasp_step = -0.1", "solver.max_grasp_step = -0.1: expected a positive number (m)"),

@@ -15,7 +15,7 @@ from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.multilevel import banded_to_dense
 from jaxgrasp.planner import starts, terms
 from jaxgrasp.planner.aot import compiled
-from jaxgrasp.planner.solve import home_pose
+from jaxgrasp.planner.solve import group_loop, home_pose
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -242,7 +242,13 @@ def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_d
     assert tuple(f(cpu) for f in defaults) == (1, 1, "banded")
     assert tuple(f(gpu) for f in defaults) == (None, 8, "dense")
     options = PlanningProblem(ur5_scene()).options  # the scene sets none: the CPU's
-    assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "nested")
+    assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "auto")
+
+
+def test_auto_batch_loop_is_nested_for_a_start_alone_and_flat_for_a_group():
+    # A lone start would pay only the flat loop's bookkeeping; a group's nested loops would run in lockstep.
+    assert [group_loop("auto", group) for group in (1, 2, 1024)] == ["nested", "flat", "flat"]
+    assert (group_loop("nested", 1024), group_loop("flat", 1)) == ("nested", "flat")  # an explicit choice stays
 
 
 def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_own_solve():

@@ -19,7 +19,7 @@ MOTION_SOLVERS = ("banded", "dense")
 # Which blocks the motion level's Newton steps factor (multilevel.BandedHessian's `exact_newton`).
 MOTION_HESSIANS = ("exact", "gauss_newton")
 # How a group of starts solved together runs its Newton loops (planner.solve.solve_group).
-BATCH_LOOPS = ("flat", "nested")
+BATCH_LOOPS = ("auto", "flat", "nested")
 # Upper bounds of the integer options: past them a plan's histories and trial batches outgrow any memory.
 MAX_ITERATIONS = 10_000
 MAX_LINE_SEARCH_TRIALS = 64
@@ -91,7 +91,9 @@ class PlanOptions:
     # penalties stay active at the minimum) or "exact" (the exact Hessian where it is positive definite, else
     # Gauss-Newton's: about half the steps at about 1.8 times the cost each; docs/method.md)
     motion_hessian: str = "gauss_newton"
-    batch_loop: str = "nested"  # starts solved together: "nested" (vmapped loops, lockstep) or "flat" (one loop)
+    # starts solved together: "nested" (vmapped loops, lockstep), "flat" (one loop), or "auto": nested for a group
+    # of one start, flat for more (planner.solve.group_loop)
+    batch_loop: str = "auto"
     system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
     seed: int = 0  # multi-start perturbations
 
@@ -159,7 +161,8 @@ def _checked(key: str, value, where: str, error: type):
     if key in _CHOICES:
         allowed = _CHOICES[key]
         if value not in allowed:
-            raise refuse(" or ".join(f'"{name}"' for name in allowed))
+            quoted = [f'"{name}"' for name in allowed]
+            raise refuse(", ".join(quoted[:-1]) + " or " + quoted[-1])
         return value
     if key in ("secant", "exact_hessian", "keyframe_curvature", "hinge_step"):
         if not isinstance(value, bool):

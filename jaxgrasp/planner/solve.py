@@ -135,6 +135,19 @@ def cold_lower_start(levels, options, arrays, weights, x_top0, x_pose0, motion_o
     return x_motion0, x_pose0
 
 
+def group_loop(batch_loop: str, group: int) -> str:
+    """The loop a group of `group` starts runs with option `batch_loop`; "auto" is nested for one start and
+    flat for more.
+
+    Alone, a start pays only for the flat loop's bookkeeping (1.2 times slower on an H100, 1.25 on a CPU).
+    Together, nested loops run in lockstep, each as long as its slowest start, which the flat loop avoids:
+    1024 starts 1.56 times faster on an H100, 8 vmapped starts on a CPU the same (benchmarks/RESULTS.md).
+    """
+    if batch_loop != "auto":
+        return batch_loop
+    return "nested" if group == 1 else "flat"
+
+
 def solve_group(
     levels: PlannerLevels,
     options: PlanOptions,
@@ -145,10 +158,10 @@ def solve_group(
     x_motion0: jax.Array,
     top_steps: jax.Array | None = None,
 ) -> SolveOutput:
-    """Solve a group of starts (leading axis) from their lower warm starts, by `options.batch_loop`:
-    "flat" (`multilevel.solve_flat`, no start waits on another's inner loops) or "nested" (`vmap` of
-    `solve_core`). The same plans either way; only the time differs. `top_steps` as in `solve_core`."""
-    if options.batch_loop == "nested":
+    """Solve a group of starts (leading axis) from their lower warm starts, by `group_loop`: "flat"
+    (`multilevel.solve_flat`, no start waits on another's inner loops) or "nested" (`vmap` of `solve_core`).
+    The same plans either way; only the time differs. `top_steps` as in `solve_core`."""
+    if group_loop(options.batch_loop, x_top0.shape[0]) == "nested":
         one = functools.partial(solve_core, levels, options, arrays, weights, top_steps=top_steps)
         return vmap_starts(one)(x_top0, x_pose0, x_motion0)
     problem = levels.problem(options)
