@@ -154,7 +154,14 @@ def main() -> None:
             statuses=list(out.status),
             options={
                 name: getattr(problems[v].options, name)
-                for name in ("line_search_trials", "motion_solver", "batch_loop", "system_quorum", "max_iterations")
+                for name in (
+                    "line_search_trials",
+                    "motion_solver",
+                    "motion_hessian",
+                    "batch_loop",
+                    "system_quorum",
+                    "max_iterations",
+                )
             },
             device=jax.devices()[0].device_kind,
             chunk=chunk,

@@ -340,6 +340,7 @@ def _bench(args) -> int:
         chunk="auto" if args.chunk is None else (args.chunk or None),
         line_search_trials=args.line_search_trials,
         motion_solver=args.motion_solver,
+        motion_hessian=args.motion_hessian,
         batch_loop=args.batch_loop,
         screen=screen,
     )
@@ -437,6 +438,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="motion level's Newton systems: block scans or one dense Cholesky "
         "(default: the scene's, else dense on a GPU, banded on a CPU)",
+    )
+    p.add_argument(
+        "--motion-hessian",
+        choices=("exact", "gauss_newton"),
+        default=None,
+        help="motion level's Newton steps: exact Hessian blocks where positive definite, else Gauss-Newton's "
+        "(default: the scene's, else gauss_newton)",
     )
     p.add_argument(
         "--batch-loop",

@@ -86,7 +86,8 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert line["K"] == K and line["steps"] == 8 and line["dtype"] == "float64"
         assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
         # The CPU defaults: every extra trial costs there, and the banded scans do the least work.
-        assert (line["line_search_trials"], line["motion_solver"], line["batch_loop"]) == (1, "banded", "auto")
+        settings = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
+        assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "auto")
         assert line["success"] == (line["status"] == "converged")
         assert line["status"] in {line["solver_status"], "infeasible"}
         assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}
@@ -184,6 +185,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--line-search-trials", "0"], "--line-search-trials 0: expected integers from 1 to 64"),
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
         (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
+        (["--motion-hessian", "bfgs"], "argument --motion-hessian: invalid choice: 'bfgs'"),
         (["--host-devices", "0"], "--host-devices 0: expected integers >= 1"),
         (["--screen", "3"], "--screen '3': expected ITERATIONS:KEEP, two integers >= 0 (e.g. 3:2 or 0:2)"),
         (["--screen", "3:0"], "--screen '3:0': screening keep = 0: expected an integer >= 1"),

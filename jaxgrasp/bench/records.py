@@ -23,6 +23,7 @@ SETTINGS = (
     "platform",
     "line_search_trials",
     "motion_solver",
+    "motion_hessian",
     "batch_loop",
     "screen",
 )

@@ -39,6 +39,7 @@ class BenchSettings:
     # (planner.scene_options).
     line_search_trials: int | None = None  # top level's step sizes per line-search round
     motion_solver: str | None = None  # "banded" or "dense"
+    motion_hessian: str | None = None  # "exact" or "gauss_newton"
     batch_loop: str | None = None  # "flat" or "nested"
     screen: Screening | None = None  # screened multi-start (planner.screening); None: every start in full
     resume: bool = False
@@ -103,7 +104,7 @@ def run_bench(
     return write_summary(out, lines, settings_out)
 
 
-SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "batch_loop")
+SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
 
 
 def _bench_options(scene: Scene, settings: BenchSettings) -> PlanOptions:
