@@ -451,7 +451,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=("auto", "flat", "nested"),
         default=None,
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
-        "(default: the scene's, else auto: nested for one start a group, flat for more)",
+        "(auto: nested for a start alone, flat for a group; default: the scene's, else auto on a GPU, nested on a CPU)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

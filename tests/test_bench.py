@@ -87,7 +87,7 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
         # The CPU defaults: every extra trial costs there, and the banded scans do the least work.
         settings = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
-        assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "auto")
+        assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "nested")
         assert line["success"] == (line["status"] == "converged")
         assert line["status"] in {line["solver_status"], "infeasible"}
         assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}
@@ -238,7 +238,7 @@ def test_sharded_over_4_devices_matches_one_device(sharded, unsharded):
     lines, reference = _lines(out), _lines(unsharded)
     assert {line["device_count"] for line in lines} == {4}
     assert {line["chunk"] for line in lines} == {None} and {r["chunk"] for r in reference} == {1}
-    assert {line["batch_loop"] for line in lines} == {"flat"} and {r["batch_loop"] for r in reference} == {"auto"}
+    assert {line["batch_loop"] for line in lines} == {"flat"} and {r["batch_loop"] for r in reference} == {"nested"}
     assert [(line["scene"], line["start"]) for line in lines] == [(r["scene"], r["start"]) for r in reference]
     # Each start is the same computation on either device layout.
     np.testing.assert_allclose([line["objective"] for line in lines], [r["objective"] for r in reference], rtol=1e-9)

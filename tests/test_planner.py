@@ -236,13 +236,18 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
-def test_device_defaults_cpu_in_turn_one_trial_banded_gpu_batched_eight_trials_dense():
+def test_device_defaults_cpu_in_turn_one_trial_banded_nested_gpu_batched_eight_trials_dense_auto():
     cpu, gpu = jax.devices("cpu"), [types.SimpleNamespace(platform="gpu")]
-    defaults = (starts.default_chunk, starts.default_line_search_trials, starts.default_motion_solver)
-    assert tuple(f(cpu) for f in defaults) == (1, 1, "banded")
-    assert tuple(f(gpu) for f in defaults) == (None, 8, "dense")
+    defaults = (
+        starts.default_chunk,
+        starts.default_line_search_trials,
+        starts.default_motion_solver,
+        starts.default_batch_loop,
+    )
+    assert tuple(f(cpu) for f in defaults) == (1, 1, "banded", "nested")
+    assert tuple(f(gpu) for f in defaults) == (None, 8, "dense", "auto")
     options = PlanningProblem(ur5_scene()).options  # the scene sets none: the CPU's
-    assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "auto")
+    assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "nested")
 
 
 def test_auto_batch_loop_is_nested_for_a_start_alone_and_flat_for_a_group():

@@ -36,6 +36,7 @@ from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
 from .starts import (
+    default_batch_loop,
     default_chunk,
     default_line_search_trials,
     default_motion_solver,
@@ -70,6 +71,8 @@ def scene_options(scene: Scene) -> PlanOptions:
         options = options.replace(line_search_trials=default_line_search_trials(devices))
     if "motion_solver" not in scene.solver:
         options = options.replace(motion_solver=default_motion_solver(devices))
+    if "batch_loop" not in scene.solver:
+        options = options.replace(batch_loop=default_batch_loop(devices))
     return options
 
 
