@@ -35,10 +35,8 @@ def default_batch_loop(devices: list) -> str:
     """How a group of starts runs where a scene sets none: "auto" (flat for a group, nested for a start alone,
     `planner.solve.group_loop`) on an accelerator, "nested" on a CPU.
 
-    A CPU solves its starts one at a time by default, where the two are the same choice; vmapped groups there
-    gain nothing from the flat loop (8 UR5 starts, 53.6 s flat against 55.9 s nested), and a flat group of 8
-    vmapped starts (n = 16) hung on a 2-core machine inside jaxlib's batched LAPACK Cholesky: two concurrent
-    calls each waiting for work queued behind the other on XLA's two-thread pool.
+    A CPU solves its starts one at a time by default (`default_chunk`), where the two are the same choice, and
+    vmapped groups there gain nothing from the flat loop (8 UR5 starts, 53.6 s flat against 55.9 s nested).
     """
     return "nested" if devices[0].platform == "cpu" else "auto"
 
