@@ -40,7 +40,7 @@ class BenchSettings:
     line_search_trials: int | None = None  # top level's step sizes per line-search round
     motion_solver: str | None = None  # "banded" or "dense"
     motion_hessian: str | None = None  # "exact" or "gauss_newton"
-    batch_loop: str | None = None  # "flat" or "nested"
+    batch_loop: str | None = None  # "auto", "flat" or "nested"
     screen: Screening | None = None  # screened multi-start (planner.screening); None: every start in full
     resume: bool = False
 
