@@ -7,6 +7,9 @@ dominates the run time, so the jitted ones that several tests share are built on
 """
 
 import functools
+import subprocess
+import sys
+import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +29,7 @@ from jaxgrasp.multilevel import (
     banded_matvec,
     banded_solve,
     banded_to_dense,
+    linalg,
     solve_flat,
 )
 from jaxgrasp.multilevel.newton import LowerReport, newton_minimize
@@ -109,6 +113,55 @@ Q_B = QRNG.normal(size=(Q_N0, Q_N1))
 Q_C = QRNG.normal(size=Q_N0)
 Q_LAM = 0.3
 Q_M = np.linalg.solve(Q_A, Q_B)  # x0*(x1) = M x1
+
+
+def test_batch_safe_linear_algebra_matches_jax_and_splits_big_cpu_batches():
+    # A vmapped batch over LAPACK's parallel threshold runs in pieces (a loop in the program), one under it as one
+    # call; either way the results are jax's own, nested vmaps and the gradient of `solve` included.
+    rng = np.random.default_rng(1)
+    for n, batch, split in ((6, 8, False), (40, 64, True)):
+        x = jnp.asarray(rng.normal(size=(batch, n, n)))
+        b = jnp.asarray(rng.normal(size=(batch, n, 2)))
+        a = x @ jnp.swapaxes(x, 1, 2) + n * jnp.eye(n)
+        chol = jax.jit(jax.vmap(linalg.cholesky))
+        factor = chol(a)
+        np.testing.assert_allclose(factor, jnp.linalg.cholesky(a), rtol=0, atol=1e-12)
+        assert ("while" in chol.lower(a).as_text()) == split
+        nested = jax.jit(jax.vmap(jax.vmap(linalg.cholesky)))(a.reshape(2, batch // 2, n, n))
+        np.testing.assert_allclose(nested.reshape(batch, n, n), factor, rtol=0, atol=1e-12)
+
+        def cho_solve(f, r):
+            y = linalg.solve_triangular(f, r, lower=True)
+            return linalg.solve_triangular(f, y, lower=True, transpose=True)
+
+        np.testing.assert_allclose(jax.vmap(cho_solve)(factor, b), jnp.linalg.solve(a, b), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(jax.vmap(linalg.solve)(x, b), jnp.linalg.solve(x, b), rtol=1e-10, atol=1e-12)
+        grads = [
+            jax.vmap(jax.grad(lambda m, r, f=f: f(m, r).sum(), argnums=(0, 1)))
+            for f in (linalg.solve, jnp.linalg.solve)
+        ]
+        for ours, jax_own in zip(grads[0](x, b), grads[1](x, b), strict=True):
+            np.testing.assert_allclose(ours, jax_own, rtol=1e-10, atol=1e-10)
+
+
+def test_concurrent_vmapped_factorisations_finish_on_a_cpu():
+    # jaxlib 0.10.2 deadlocked on this (three independent batched Cholesky factorisations over LAPACK's parallel
+    # threshold, which XLA ran at once on its intra-op pool): hung in 3 runs of 3 with jnp.linalg.cholesky.
+    script = textwrap.dedent(
+        """
+        import jax, jax.numpy as jnp
+        from jaxgrasp.multilevel import linalg
+        jax.config.update("jax_platforms", "cpu")
+        jax.config.update("jax_enable_x64", True)
+        spd = lambda x: x @ jnp.swapaxes(x, -1, -2) + 200 * jnp.eye(200)
+        chol = jax.vmap(linalg.cholesky)
+        f = jax.jit(lambda x, y: chol(spd(x)).sum() + chol(spd(y)).sum() + chol(spd(2 * x)).sum())
+        x = jax.random.normal(jax.random.key(0), (16, 200, 200))
+        for i in range(30):
+            f(x, x + i).block_until_ready()
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=300)
 
 
 def quadratic_x1_star(c: np.ndarray) -> np.ndarray:

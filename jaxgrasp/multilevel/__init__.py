@@ -1,5 +1,6 @@
 """A generic multilevel (N-level) optimisation solver with implicit sensitivities. Imports nothing robotic."""
 
+from . import linalg as linalg
 from .banded import BandedBlocks as BandedBlocks
 from .banded import banded_cholesky as banded_cholesky
 from .banded import banded_matvec as banded_matvec

@@ -4,7 +4,8 @@ A matrix with `n` block rows of size `D` is stored as three arrays of shape `(n,
 `diag[i] = A[i, i]`, `sub1[i] = A[i, i-1]` (`sub1[0]` ignored) and `sub2[i] = A[i, i-2]`
 (`sub2[0]`, `sub2[1]` ignored). Acceleration smoothness couples each time step with its two
 neighbours on either side, so a trajectory Hessian has exactly this shape. Factorisation and solves
-cost O(n D^3) instead of O(n^3 D^3).
+cost O(n D^3) instead of O(n^3 D^3). Built on `linalg`, so they vmap safely on a CPU and have no derivative
+rule (differentiate a solve through `lax.custom_linear_solve`, as `BandedHessian.exact_solve` does).
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-from jax.scipy.linalg import solve_triangular
+
+from .linalg import cholesky, solve_triangular
 
 
 class BandedBlocks(NamedTuple):
@@ -71,7 +73,7 @@ def banded_cholesky(blocks: BandedBlocks) -> BandedCholesky:
         l_sub2 = solve_triangular(l_diag_prev2, a_sub2.T, lower=True).T
         # L[i,i-1] L[i-1,i-1]^T = A[i,i-1] - L[i,i-2] L[i-1,i-2]^T
         l_sub1 = solve_triangular(l_diag_prev, (a_sub1 - l_sub2 @ l_sub1_prev.T).T, lower=True).T
-        l_diag = jnp.linalg.cholesky(a_diag - l_sub2 @ l_sub2.T - l_sub1 @ l_sub1.T)
+        l_diag = cholesky(a_diag - l_sub2 @ l_sub2.T - l_sub1 @ l_sub1.T)
         return (l_diag, l_sub1, l_diag_prev), (l_diag, l_sub1, l_sub2)
 
     _, (l_diag, l_sub1, l_sub2) = jax.lax.scan(row, (eye, zero, eye), (a.diag, a.sub1, a.sub2))
@@ -97,7 +99,7 @@ def banded_solve(factor: BandedCholesky, b: jax.Array) -> jax.Array:
         x_next, x_next2 = carry
         l_diag, l_sub1_next, l_sub2_next, y_i = inputs
         rhs = y_i - l_sub1_next.T @ x_next - l_sub2_next.T @ x_next2
-        x = solve_triangular(l_diag.T, rhs, lower=False)
+        x = solve_triangular(l_diag, rhs, lower=True, transpose=True)
         return (x, x_next), x
 
     _, x = jax.lax.scan(backward, (zero, zero), (factor.diag, sub1_next, sub2_next, y), reverse=True)

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
+from . import linalg
 from .banded import BandedBlocks, banded_cholesky, banded_matvec, banded_solve, banded_to_dense
 
 Objective = Callable[..., jax.Array]  # objective(x, lowers, uppers, params) -> scalar
@@ -167,14 +168,14 @@ class DenseHessian:
 
     def exact_solve(self, objective, x, lowers, uppers, params, rhs):
         """H^-1 rhs with H the exact Hessian of the objective in x, the lowers held fixed."""
-        return jnp.linalg.solve(jax.hessian(objective)(x, lowers, uppers, params), rhs)
+        return linalg.solve(jax.hessian(objective)(x, lowers, uppers, params), rhs[:, None])[:, 0]
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         """dx = -(dG/dx)^-1 (dG/d(uppers, params)) . (d_uppers, d_params) with G the exact total gradient."""
         total_gradient = _total_gradient(objective, solve_below, lowers)
         hess = jax.jacfwd(total_gradient)(x, uppers, params)
         rhs = _directional(lambda up, pa: total_gradient(x, up, pa), uppers, params, d_uppers, d_params)
-        return -jnp.linalg.solve(hess, rhs)
+        return -linalg.solve(hess, rhs[:, None])[:, 0]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -217,7 +218,8 @@ class BlockDiagonalHessian:
         """H^-1 rhs with H the objective's (block-diagonal) Hessian in x."""
         gradient = lambda v: jax.grad(objective)(v, lowers, uppers, params)  # noqa: E731
         h = self._blocks(gradient, x)
-        return jnp.linalg.solve(h, rhs.reshape(h.shape[0], self.block_size, 1))[..., 0].reshape(-1)
+        solve_block = jax.vmap(linalg.solve)
+        return solve_block(h, rhs.reshape(h.shape[0], self.block_size, 1))[..., 0].reshape(-1)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         assert solve_below is None, "BlockDiagonalHessian is for a level with no levels below it"
@@ -255,15 +257,16 @@ class BandedHessian:
     exact_newton: bool = False
 
     def _factor(self, b: BandedBlocks):
-        """A factor of the blocks' matrix (NaN where it is not positive definite), for `_solve`."""
-        return jnp.linalg.cholesky(banded_to_dense(b)) if self.dense else banded_cholesky(b)
+        """A factor of the blocks' matrix (NaN where it is not positive definite), for `_solve`; not
+        differentiable (`linalg`), so a factor that derivatives reach is taken of `lax.stop_gradient(b)`."""
+        return linalg.cholesky(banded_to_dense(b)) if self.dense else banded_cholesky(b)
 
     def _solve(self, factor, r: jax.Array) -> jax.Array:
         if not self.dense:
             return banded_solve(factor, r)
         flat = r.reshape(factor.shape[0], -1)
-        y = jax.scipy.linalg.solve_triangular(factor, flat, lower=True)
-        return jax.scipy.linalg.solve_triangular(factor, y, lower=True, trans="T").reshape(r.shape)
+        y = linalg.solve_triangular(factor, flat, lower=True)
+        return linalg.solve_triangular(factor, y, lower=True, transpose=True).reshape(r.shape)
 
     def _damped(self, b: BandedBlocks) -> BandedBlocks:
         return b._replace(diag=b.diag + self.damping * jnp.eye(b.diag.shape[-1], dtype=b.diag.dtype))
@@ -293,12 +296,13 @@ class BandedHessian:
     def exact_solve(self, objective, x, lowers, uppers, params, rhs):
         """H^-1 rhs with H the exact Hessian from the blocks (their positive semi-definite version where it is not
         positive definite)."""
+        # The factors only serve the solves inside `custom_linear_solve`, whose derivatives come from the matvec.
         exact = self.blocks(x, uppers, params, True)
-        exact_factor = self._factor(exact)
+        exact_factor = self._factor(jax.lax.stop_gradient(exact))
 
         def positive_semidefinite():
             b = self._damped(self.blocks(x, uppers, params, False))
-            return b, self._factor(b)
+            return b, self._factor(jax.lax.stop_gradient(b))
 
         # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration
         # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
