@@ -141,7 +141,7 @@ def group_loop(batch_loop: str, group: int) -> str:
 
     Alone, a start pays only for the flat loop's bookkeeping (1.2 times slower on an H100, 1.25 on a CPU).
     Together, nested loops run in lockstep, each as long as its slowest start, which the flat loop avoids:
-    1024 starts 1.56 times faster on an H100, 8 vmapped starts on a CPU the same (benchmarks/RESULTS.md).
+    1024 starts 1.56 times faster on an H100; on a CPU, 8 vmapped starts no faster (benchmarks/RESULTS.md).
     """
     if batch_loop != "auto":
         return batch_loop

@@ -36,7 +36,8 @@ def default_batch_loop(devices: list) -> str:
     `planner.solve.group_loop`) on an accelerator, "nested" on a CPU.
 
     A CPU solves its starts one at a time by default (`default_chunk`), where the two are the same choice, and
-    vmapped groups there gain nothing from the flat loop (8 UR5 starts, 53.6 s flat against 55.9 s nested).
+    vmapped groups there gain nothing from the flat loop (8 UR5 starts, 53.6 s flat against 55.9 s nested; with the
+    dense motion solver at n = 16, 31.7 s against 14.2 s).
     """
     return "nested" if devices[0].platform == "cpu" else "auto"
 
