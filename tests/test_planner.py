@@ -15,7 +15,7 @@ from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.multilevel import banded_to_dense
 from jaxgrasp.planner import starts, terms
 from jaxgrasp.planner.aot import compiled
-from jaxgrasp.planner.solve import group_loop, home_pose
+from jaxgrasp.planner.solve import NESTED_GROUP_MAX, group_loop, home_pose
 from jaxgrasp.scene import scene_from_dict
 
 STEPS = 12
@@ -236,23 +236,23 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
 
 
-def test_device_defaults_cpu_in_turn_one_trial_banded_nested_gpu_batched_eight_trials_dense_auto():
+def test_device_defaults_cpu_in_turn_banded_nested_gpu_batched_dense_auto_one_trial_on_both():
     cpu, gpu = jax.devices("cpu"), [types.SimpleNamespace(platform="gpu")]
-    defaults = (
-        starts.default_chunk,
-        starts.default_line_search_trials,
-        starts.default_motion_solver,
-        starts.default_batch_loop,
-    )
-    assert tuple(f(cpu) for f in defaults) == (1, 1, "banded", "nested")
-    assert tuple(f(gpu) for f in defaults) == (None, 8, "dense", "auto")
+    defaults = (starts.default_chunk, starts.default_motion_solver, starts.default_batch_loop)
+    assert tuple(f(cpu) for f in defaults) == (1, "banded", "nested")
+    assert tuple(f(gpu) for f in defaults) == (None, "dense", "auto")
     options = PlanningProblem(ur5_scene()).options  # the scene sets none: the CPU's
     assert (options.line_search_trials, options.motion_solver, options.batch_loop) == (1, "banded", "nested")
 
 
-def test_auto_batch_loop_is_nested_for_a_start_alone_and_flat_for_a_group():
-    # A lone start would pay only the flat loop's bookkeeping; a group's nested loops would run in lockstep.
-    assert [group_loop("auto", group) for group in (1, 2, 1024)] == ["nested", "flat", "flat"]
+def test_auto_batch_loop_is_nested_for_a_small_group_and_flat_for_a_large_one():
+    # A few starts pay more for the flat loop's bookkeeping than for lockstep; many starts the other way round.
+    assert [group_loop("auto", group) for group in (1, NESTED_GROUP_MAX, NESTED_GROUP_MAX + 1, 1024)] == [
+        "nested",
+        "nested",
+        "flat",
+        "flat",
+    ]
     assert (group_loop("nested", 1024), group_loop("flat", 1)) == ("nested", "flat")  # an explicit choice stays
 
 

@@ -38,7 +38,6 @@ from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, s
 from .starts import (
     default_batch_loop,
     default_chunk,
-    default_line_search_trials,
     default_motion_solver,
     join_groups,
     map_starts,
@@ -67,8 +66,6 @@ def scene_options(scene: Scene) -> PlanOptions:
     """A scene's planner options: its `[solver]` table, and the device's defaults for what the table leaves out."""
     options = solver_options(scene)
     devices = jax.devices()
-    if "line_search_trials" not in scene.solver:
-        options = options.replace(line_search_trials=default_line_search_trials(devices))
     if "motion_solver" not in scene.solver:
         options = options.replace(motion_solver=default_motion_solver(devices))
     if "batch_loop" not in scene.solver:

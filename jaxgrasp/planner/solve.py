@@ -135,17 +135,23 @@ def cold_lower_start(levels, options, arrays, weights, x_top0, x_pose0, motion_o
     return x_motion0, x_pose0
 
 
-def group_loop(batch_loop: str, group: int) -> str:
-    """The loop a group of `group` starts runs with option `batch_loop`; "auto" is nested for one start and
-    flat for more.
+# The largest group "auto" runs nested. On an H100 (float32, one line-search trial a round) nested was faster
+# for 1 and 16 starts (55 against 62 ms, 0.30 against 0.44 s) and flat for 1024 (21.4 against 33.5 s, eight
+# trials); between 16 and 1024 the two were not compared (benchmarks/RESULTS.md).
+NESTED_GROUP_MAX = 16
 
-    Alone, a start pays only for the flat loop's bookkeeping (1.2 times slower on an H100, 1.25 on a CPU).
-    Together, nested loops run in lockstep, each as long as its slowest start, which the flat loop avoids:
-    1024 starts 1.56 times faster on an H100; on a CPU, 8 vmapped starts no faster (benchmarks/RESULTS.md).
+
+def group_loop(batch_loop: str, group: int) -> str:
+    """The loop a group of `group` starts runs with option `batch_loop`; "auto" is nested for up to
+    `NESTED_GROUP_MAX` starts and flat for more.
+
+    Nested loops run in lockstep, each as long as its slowest start, which the flat loop avoids at the price of
+    its bookkeeping: a few starts run faster nested, many faster flat. On a CPU, 8 vmapped starts ran 53.6 s
+    flat against 55.9 s nested (banded motion solver), 31.7 s against 14.2 s (dense, n = 16).
     """
     if batch_loop != "auto":
         return batch_loop
-    return "nested" if group == 1 else "flat"
+    return "nested" if group <= NESTED_GROUP_MAX else "flat"
 
 
 def solve_group(

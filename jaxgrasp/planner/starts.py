@@ -20,19 +20,8 @@ def default_chunk(devices: list) -> int | None:
     return 1 if devices[0].platform == "cpu" else None
 
 
-def default_line_search_trials(devices: list) -> int:
-    """Top-level step sizes tried at once per line-search round where a scene sets none (plans and benches):
-    8 on an accelerator, 1 on a CPU.
-
-    On an accelerator a round of 8 trials costs about one trial's latency, and fewer rounds mean fewer lockstep
-    lower-level solves (measured on an H200: one start 1.17 s against 2.13 s, 64 starts 13 s against over 110 s).
-    A CPU pays for every trial, and most top-level steps are accepted at the first.
-    """
-    return 1 if devices[0].platform == "cpu" else 8
-
-
 def default_batch_loop(devices: list) -> str:
-    """How a group of starts runs where a scene sets none: "auto" (flat for a group, nested for a start alone,
+    """How a group of starts runs where a scene sets none: "auto" (nested for a small group, flat for a large one,
     `planner.solve.group_loop`) on an accelerator, "nested" on a CPU.
 
     A CPU solves its starts one at a time by default (`default_chunk`), where the two are the same choice, and
