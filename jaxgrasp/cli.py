@@ -424,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
         "--line-search-trials",
         type=int,
         default=None,
-        help="top-level step sizes per line-search round (default: the scene's, else 8 on a GPU, 1 on a CPU)",
+        help="top-level step sizes per line-search round (default: the scene's, else 1)",
     )
     p.add_argument(
         "--host-devices",
@@ -451,7 +451,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=("auto", "flat", "nested"),
         default=None,
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
-        "(auto: nested for a start alone, flat for a group; default: the scene's, else auto on a GPU, nested on a CPU)",
+        "(auto: nested up to 16 starts, flat for more; default: the scene's, else auto on a GPU, nested on a CPU)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)
