@@ -36,16 +36,22 @@ def _output(k: int, cap: int, objective, iterations, status) -> SolveOutput:
     )
 
 
-def test_the_lowest_finite_objectives_go_on_in_start_order():
-    assert kept_starts(np.array([3.0, np.nan, 1.0, 2.0, np.inf]), 2).tolist() == [2, 3]
+def test_screening_keeps_the_first_start_beside_the_best_others_unless_it_keeps_one():
+    # The first start is the default guess: a screened batch keeping two or more must end no worse than it alone.
     assert kept_starts(np.array([np.nan, 5.0, np.nan]), 2).tolist() == [0, 1]  # NaN last, ties by index
+    objective = np.array([5.0, 1.0, np.nan, 2.0, 0.5, np.inf])
+    assert kept_starts(objective, 1).tolist() == [4]
+    assert kept_starts(objective, 2).tolist() == [0, 4]
+    assert kept_starts(objective, 3).tolist() == [0, 1, 4]
+    assert kept_starts(objective, 6).tolist() == [0, 1, 2, 3, 4, 5]
+    assert kept_starts(np.array([0.1, 3.0, 2.0]), 2).tolist() == [0, 2]  # the first is also the best: no double
+    assert kept_starts(np.array([np.nan, 3.0, 2.0]), 2).tolist() == [1, 2]  # not where it failed already
 
 
 def test_kept_starts_join_both_rounds_the_others_are_screened_out():
     screened = _output(4, 2, objective=[4.0, 1.0, 3.0, 2.0], iterations=[2, 2, 1, 2], status=[1, 1, 0, 1])
     continued = _output(2, 5, objective=[0.5, 0.25], iterations=[3, 5], status=[0, 1])
-    kept = kept_starts(screened.objective, 2)
-    assert kept.tolist() == [1, 3]
+    kept = np.array([1, 3])
     out = merge(screened, continued, kept)
     assert out.status.tolist() == [SCREENED_OUT, 0, SCREENED_OUT, 1] and STATUS_NAMES[SCREENED_OUT] == "screened_out"
     assert out.iterations.tolist() == [2, 2 + 3, 1, 2 + 5]

@@ -2,7 +2,8 @@
 
 Solving K starts in full costs K solves on a CPU core, whichever way they are batched. Most of a plan's
 top-level iterations refine a grasp whose basin is already clear after a few of them, so screening spends
-`iterations` on every start and the rest of the budget on the `keep` starts with the lowest objective there.
+`iterations` on every start and the rest of the budget on the `keep` starts with the lowest objective there
+(with `keep` >= 2, the first start, the default guess, always among them).
 The top level is a Newton method without memory (its Hessian approximation is rebuilt at every iterate), so a
 kept start continued from its grasp, keyframes and trajectory takes the same steps it would have taken
 uninterrupted. What screening can lose is a start that is behind after `iterations` but would have won.
@@ -29,7 +30,8 @@ SCREENED_OUT = 5
 
 @dataclasses.dataclass(frozen=True)
 class Screening:
-    """`iterations` top-level iterations for every start, then the full cap for the `keep` best.
+    """`iterations` top-level iterations for every start, then the full cap for `keep` of them: the best, and with
+    `keep` >= 2 the first start (the default guess) among them (`kept_starts`).
 
     `iterations = 0` ranks the starts by their objective at the start guess, with the levels below solved for
     it: the cheapest screen. A start's first lower-level solve and first top-level iteration, from home and
@@ -94,9 +96,19 @@ def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
 
 
 def kept_starts(objective: np.ndarray, keep: int) -> np.ndarray:
-    """Indices of the `keep` starts with the lowest objective (non-finite last; ties by index), in order."""
+    """Indices of the `keep` starts that go on, in order: with `keep` >= 2 the first start (a batch's default
+    guess) unless its objective is not finite, and the others with the lowest objective (non-finite last; ties by
+    index); with `keep` = 1 the lowest of all.
+
+    Why the first start: screening ranks starts by where they are, not where they will end, and the default guess
+    (the centre grasp from home) is the one designed to end well; with it kept, a screened batch ends no worse
+    than that start solved alone (a start that is not finite after screening would have failed alone).
+    """
     score = np.where(np.isfinite(objective), objective, np.inf)
-    return np.sort(np.argsort(score, kind="stable")[:keep])
+    if keep == 1 or keep >= score.size or not np.isfinite(score[0]):
+        return np.sort(np.argsort(score, kind="stable")[:keep])
+    others = 1 + np.argsort(score[1:], kind="stable")[: keep - 1]
+    return np.sort(np.concatenate([[0], others]))
 
 
 def merge(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> SolveOutput:
