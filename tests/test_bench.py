@@ -272,6 +272,18 @@ def test_float32_tolerances_sit_above_the_rounding_floor():
     assert w32.tol_grasp == w.tol_grasp
 
 
+def test_every_float32_problem_plans_with_tolerances_it_can_reach():
+    # Not only the bench's: `jaxgrasp.plan` in JAX's default float32 once ran every lower solve to its cap.
+    with jax.enable_x64(False):
+        problem = PlanningProblem("assets/scenes/ur5_pick_place.toml")
+    assert problem.arrays.q_home.dtype == np.float32
+    n = problem.layout.num_steps
+    assert problem.options.weights == reachable_tolerances(Weights(), n, np.float32) != Weights()
+    assert problem.weights.tol_motion.dtype == np.float32
+    again = PlanningProblem("assets/scenes/ur5_pick_place.toml")  # float64 again: no float32 robot cached for it
+    assert again.arrays.q_home.dtype == np.float64 and again.options.weights == Weights()
+
+
 def test_starts_memory_reads_the_batch_program_the_bench_compiled(args, unsharded):
     from jaxgrasp.planner import aot
     from jaxgrasp.planner.batch import starts_memory

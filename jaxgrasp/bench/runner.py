@@ -14,7 +14,6 @@ from tqdm import tqdm
 from ..errors import JaxgraspError
 from ..planner import PlanningProblem, PlanOptions, scene_options
 from ..planner.batch import solve_starts
-from ..planner.precision import reachable_tolerances
 from ..planner.screening import Screening
 from ..planner.starts import default_chunk
 from ..scene import Scene
@@ -120,11 +119,9 @@ def solver_settings(scene: Scene, settings: BenchSettings) -> dict:
 
 
 def bench_problem(scene: Scene, settings: BenchSettings) -> PlanningProblem:
-    """The problem `jaxgrasp bench` solves for a scene: its solver table, the settings' overrides, and
-    tolerances the current float precision can reach."""
-    options = _bench_options(scene, settings)
-    weights = reachable_tolerances(options.weights, scene.steps, jnp.result_type(float))
-    return PlanningProblem(scene, dataclasses.replace(options, weights=weights, seed=settings.seed))
+    """The problem `jaxgrasp bench` solves for a scene: its solver table and the settings' overrides (the
+    problem raises the tolerances to what the float precision can reach)."""
+    return PlanningProblem(scene, dataclasses.replace(_bench_options(scene, settings), seed=settings.seed))
 
 
 def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: BenchSettings, context: dict):

@@ -32,6 +32,7 @@ from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
 from .memory import check_fits
 from .options import PlanOptions, Weights, solver_options
+from .precision import reachable_tolerances
 from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
 from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
@@ -82,9 +83,13 @@ class PlanningProblem:
 
     def __init__(self, scene: Scene | str | Path, options: PlanOptions | None = None):
         self.scene = checked_scene(scene)
-        self.options = checked_options(options) or scene_options(self.scene)
+        options = checked_options(options) or scene_options(self.scene)
         self.robot = load_robot(self.scene.robot)
-        self.layout, self.arrays = build_problem(self.scene, self.robot, self.options)
+        self.layout, self.arrays = build_problem(self.scene, self.robot, options)
+        # In float32 (JAX's default) the lower levels' default tolerances lie under the rounding floor: every
+        # lower solve would run to its cap, ten times the work, and report not converged (docs/cli.md, "float32").
+        weights = reachable_tolerances(options.weights, self.layout.num_steps, self.arrays.q_home.dtype)
+        self.options = dataclasses.replace(options, weights=weights)
         self.levels = _levels(self.robot, self.layout)
         # Weights are traced; only the caps and counts are static.
         self.static_options = dataclasses.replace(self.options, weights=Weights())

@@ -6,6 +6,7 @@ import functools
 import os
 from pathlib import Path
 
+import jax.numpy as jnp
 import mujoco
 
 from ..errors import RobotError
@@ -18,11 +19,12 @@ BUILTIN_ROBOTS = {"ur5": ASSETS / "ur5" / "ur5.xml", "yumi": ASSETS / "yumi" / "
 def load_robot(name_or_path: str | os.PathLike) -> Robot:
     """Load `"ur5"`, `"yumi"`, an MJCF file (`.xml`) or a URDF file (`.urdf`) as a `Robot`.
 
-    Results are cached per resolved file, so repeated calls share one model.
+    Results are cached per resolved file and float precision (the model's arrays take the precision JAX has when
+    it loads), so repeated calls share one model.
     """
-    key = str(name_or_path)
+    key, precision = str(name_or_path), str(jnp.result_type(float))
     if key in BUILTIN_ROBOTS:
-        return _load_file(str(BUILTIN_ROBOTS[key]), key)
+        return _load_file(str(BUILTIN_ROBOTS[key]), key, precision)
     path = Path(key).expanduser()
     if path.suffix.lower() not in (".xml", ".urdf"):
         raise RobotError(
@@ -30,11 +32,11 @@ def load_robot(name_or_path: str | os.PathLike) -> Robot:
         )
     if not path.is_file():
         raise RobotError(f"robot file {str(path)!r} does not exist")
-    return _load_file(str(path.resolve()), path.stem)
+    return _load_file(str(path.resolve()), path.stem, precision)
 
 
 @functools.lru_cache(maxsize=16)
-def _load_file(path: str, name: str) -> Robot:
+def _load_file(path: str, name: str, precision: str) -> Robot:  # `precision` only keys the cache
     if path.lower().endswith(".urdf"):
         from .urdf_import import mjcf_from_urdf
 
