@@ -39,6 +39,14 @@ def main() -> None:
         "--system-quorum", type=float, default=0.0, help="flat loop: waiting share before top-level systems run"
     )
     parser.add_argument(
+        "--system-shares",
+        type=float,
+        nargs="+",
+        default=[None],
+        help="flat loop: top-level systems per loop iteration as a share of the starts, one batch of each "
+        "(default: the scene's)",
+    )
+    parser.add_argument(
         "--line-search-trials",
         type=int,
         nargs="+",
@@ -77,11 +85,17 @@ def main() -> None:
         scene = with_steps(scene, args.steps)
     # The quorum through the scene's solver table, which the bench's own options read.
     scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
-    # A variant is (loop, line-search trials); each is one problem, compiled for each of its K.
-    variants = list(itertools.product(args.loops, args.line_search_trials))
-    problems = {
-        (loop, trials): bench_problem(
-            scene,
+    # A variant is (loop, line-search trials, system share); each is one problem, compiled for each of its K.
+    variants = [
+        (loop, trials, share)
+        for loop, trials, share in itertools.product(args.loops, args.line_search_trials, args.system_shares)
+        if loop == "flat" or share is None  # the share is the flat loop's
+    ]
+    problems = {}
+    for loop, trials, share in variants:
+        solver = scene.solver if share is None else {**scene.solver, "system_share": share}
+        problems[loop, trials, share] = bench_problem(
+            dataclasses.replace(scene, solver=solver),
             BenchSettings(
                 tuple(args.starts),
                 max_iterations=args.max_iterations,
@@ -90,8 +104,6 @@ def main() -> None:
                 batch_loop=loop,
             ),
         )
-        for loop, trials in variants
-    }
     chunk = "auto" if args.chunk is None else (args.chunk or None)
     nested_starts = args.starts if args.nested_starts is None else args.nested_starts
     # Smallest batches first, so that a run cut short still has its side-by-side pairs.
@@ -160,6 +172,7 @@ def main() -> None:
                     "motion_hessian",
                     "batch_loop",
                     "system_quorum",
+                    "system_share",
                     "max_iterations",
                 )
             },
@@ -185,8 +198,8 @@ def main() -> None:
 
 
 def _label(variant) -> str:
-    loop, trials = variant
-    return loop if trials is None else f"{loop} trials={trials}"
+    loop, trials, share = variant
+    return loop + ("" if trials is None else f" trials={trials}") + ("" if share is None else f" share={share:g}")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ their Hessian strategy (no exact or secant variant there).
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any, NamedTuple
 
 import jax
@@ -86,6 +87,7 @@ class _Start(NamedTuple):
     rejected: tuple  # the two shortest rejected trials of the line search (`newton.hinge_step`)
     refining: jax.Array  # the lanes evaluate the hinge step; the accepted point waits in `candidate`
     candidate: tuple  # (x, lowers, f, lower_ok, step) accepted before the hinge step
+    waited: jax.Array  # loop iterations spent waiting for its Newton system (the longest-waiting go first)
 
 
 def _where(cond, new, old):
@@ -160,7 +162,14 @@ def _level_round(level, value, system, tol, loop: _LevelLoop, dtype) -> _LevelLo
 
 
 def solve_flat(
-    problem: MultilevelProblem, x_top0, lowers_warm, params, tols, system_quorum: float = 0.0, top_steps=None
+    problem: MultilevelProblem,
+    x_top0,
+    lowers_warm,
+    params,
+    tols,
+    system_quorum: float = 0.0,
+    top_steps=None,
+    system_share: float = 1.0,
 ) -> Solution:
     """Solve `problem` from a batch of top-level guesses `x_top0` (leading axis: starts) with per-start lower
     warm starts `lowers_warm` (bottom first, same leading axis); `params` and `tols` are shared.
@@ -168,7 +177,11 @@ def solve_flat(
     `system_quorum` (static): the top-level Newton systems are computed once at least this fraction of the
     unfinished starts waits for one, or no lane has lower-level work left; 0 computes them as soon as any start
     needs one. Waiting starts stall, so it trades their loop iterations for fewer costly system rounds; the
-    iterates are the same. `top_steps` (traced; None: the top level's `max_steps`) caps the top-level iterations,
+    iterates are the same. `system_share` (static, in (0, 1]): a round computes the systems of at most
+    ceil(system_share * starts) waiting starts, the longest-waiting first, so that it costs that many starts' systems
+    rather than every start's (a branch computes a whole batch: with many starts some start waits in almost every
+    iteration, and the systems, the costly part, ran for all of them each time). The iterates are the same again;
+    the others wait. `top_steps` (traced; None: the top level's `max_steps`) caps the top-level iterations,
     as in `MultilevelProblem.solve`.
 
     Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
@@ -191,6 +204,10 @@ def solve_flat(
     limit = opts.max_steps if top_steps is None else jnp.minimum(top_steps, opts.max_steps)
     trials = opts.line_search_trials
     dtype = jnp.result_type(*jax.tree.leaves(x_top0))
+    num_starts = jax.tree.leaves(x_top0)[0].shape[0]
+    if not 0 < system_share <= 1:
+        raise ValueError(f"solve_flat: system_share = {system_share}: expected a number in (0, 1]")
+    slots = min(num_starts, math.ceil(system_share * num_starts))
     _, top_system, memory_template, predicts = problem.newton_functions(
         top_k, jax.tree.map(lambda a: a[0], x_top0), (), params, tols
     )
@@ -330,6 +347,7 @@ def solve_flat(
             spent=jnp.int32(0),
             rejected=no_rejections(dtype),
             refining=jnp.bool_(False),
+            waited=jnp.int32(0),
         )
 
     def systems(s: _Start):
@@ -370,6 +388,7 @@ def solve_flat(
             no_rejections(dtype),
             jnp.bool_(False),
             (x0, lowers, jnp.asarray(jnp.inf, dtype), jnp.bool_(True), jnp.zeros((), dtype)),
+            jnp.int32(0),
         )
 
     starts0 = jax.vmap(initial_start)(x_top0, tuple(lowers_warm))
@@ -385,11 +404,21 @@ def solve_flat(
         quorum = jnp.sum(waiting) >= system_quorum * jnp.sum(starts.phase != _DONE)
         run = jnp.any(waiting) & (quorum | ~busy)
         # The top-level systems run only in iterations that need them: the branch is taken at batch level.
-        g, d, memory, d_lowers = jax.lax.cond(
-            run, lambda: jax.vmap(systems)(starts), lambda: (starts.g, starts.d, starts.memory, starts.d_lowers)
-        )
-        finished = waiting & run
+        kept = (starts.g, starts.d, starts.memory, starts.d_lowers)
+        if slots == num_starts:
+            g, d, memory, d_lowers = jax.lax.cond(run, lambda: jax.vmap(systems)(starts), lambda: kept)
+            finished = waiting & run
+        else:  # gathered: the rows of starts not waiting are computed but never used
+            _, rows = jax.lax.top_k(jnp.where(waiting, starts.waited, -1), slots)
+
+            def gathered():
+                out = jax.vmap(systems)(jax.tree.map(lambda a: a[rows], starts))
+                return jax.tree.map(lambda full, part: full.at[rows].set(part), kept, out)
+
+            g, d, memory, d_lowers = jax.lax.cond(run, gathered, lambda: kept)
+            finished = jnp.zeros_like(waiting).at[rows].set(waiting[rows]) & run
         starts = _where_rows(finished, jax.vmap(finish_iteration)(starts, g, d, memory, d_lowers), starts)
+        starts = starts._replace(waited=jnp.where(starts.phase == _SYSTEM, starts.waited + 1, 0))
         relaunch = (solved | finished) & (starts.phase == _SEARCH)
         lanes = _where_rows(relaunch, jax.vmap(launch_round)(starts), lanes)
         return State(starts, lanes)

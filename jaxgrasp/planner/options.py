@@ -95,6 +95,9 @@ class PlanOptions:
     # of one start, flat for more (planner.solve.group_loop)
     batch_loop: str = "auto"
     system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
+    # flat loop: top-level systems computed per loop iteration, as a share of the group's starts (the longest-waiting
+    # first; multilevel.solve_flat); 1: every waiting start's at once
+    system_share: float = 1.0
     seed: int = 0  # multi-start perturbations
 
     def __post_init__(self):
@@ -153,6 +156,10 @@ def _checked(key: str, value, where: str, error: type):
         top = 1 if key == "system_quorum" else math.inf
         if not is_number or not 0 <= value <= top:
             raise refuse("a number from 0 to 1" if key == "system_quorum" else "a non-negative number")
+        return float(value)
+    if key == "system_share":
+        if not is_number or not 0 < value <= 1:
+            raise refuse("a number greater than 0, at most 1")
         return float(value)
     if key in ("max_pose_step", "max_grasp_step"):
         if not is_number or not value > 0:

@@ -172,7 +172,8 @@ def solve_group(
         return vmap_starts(one)(x_top0, x_pose0, x_motion0)
     problem = levels.problem(options)
     params, tols = (arrays, weights), tolerances(weights)
-    sol = solve_flat(problem, x_top0, (x_motion0, x_pose0), params, tols, options.system_quorum, top_steps)
+    lowers = (x_motion0, x_pose0)
+    sol = solve_flat(problem, x_top0, lowers, params, tols, options.system_quorum, top_steps, options.system_share)
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
 
 
