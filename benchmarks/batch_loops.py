@@ -87,10 +87,10 @@ def main() -> None:
     scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
     # A variant is (loop, line-search trials, system share); each is one problem, compiled for each of its K.
     variants = [
-        (loop, trials, share)
+        (loop, trials, share if loop == "flat" else None)  # the share is the flat loop's
         for loop, trials, share in itertools.product(args.loops, args.line_search_trials, args.system_shares)
-        if loop == "flat" or share is None  # the share is the flat loop's
     ]
+    variants = list(dict.fromkeys(variants))
     problems = {}
     for loop, trials, share in variants:
         solver = scene.solver if share is None else {**scene.solver, "system_share": share}
