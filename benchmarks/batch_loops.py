@@ -9,6 +9,8 @@ each K, to size a batch before a device is at hand.
 
     python3 benchmarks/batch_loops.py --platform gpu --dtype float32 --starts 1 64 1024 --loops flat nested
     python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --line-search-trials 1 8
+    python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --system-shares 0.125 \
+        --lower-shares 1 0.5
 """
 
 from __future__ import annotations
@@ -44,6 +46,14 @@ def main() -> None:
         nargs="+",
         default=[None],
         help="flat loop: top-level systems per loop iteration as a share of the starts, one batch of each "
+        "(default: the scene's)",
+    )
+    parser.add_argument(
+        "--lower-shares",
+        type=float,
+        nargs="+",
+        default=[None],
+        help="flat loop: lower-level rounds per loop iteration as a share of the lanes, one batch of each "
         "(default: the scene's)",
     )
     parser.add_argument(
@@ -85,16 +95,22 @@ def main() -> None:
         scene = with_steps(scene, args.steps)
     # The quorum through the scene's solver table, which the bench's own options read.
     scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
-    # A variant is (loop, line-search trials, system share); each is one problem, compiled for each of its K.
+    # A variant is (loop, line-search trials, system share, lower share); each is one problem, compiled for each
+    # of its K. The shares are the flat loop's.
+    shares = list(itertools.product(args.system_shares, args.lower_shares))
     variants = [
-        (loop, trials, share if loop == "flat" else None)  # the share is the flat loop's
-        for loop, trials, share in itertools.product(args.loops, args.line_search_trials, args.system_shares)
+        (loop, trials, *(share if loop == "flat" else (None, None)))
+        for loop, trials, share in itertools.product(args.loops, args.line_search_trials, shares)
     ]
     variants = list(dict.fromkeys(variants))
     problems = {}
-    for loop, trials, share in variants:
-        solver = scene.solver if share is None else {**scene.solver, "system_share": share}
-        problems[loop, trials, share] = bench_problem(
+    for variant in variants:
+        loop, trials, system_share, lower_share = variant
+        solver = dict(scene.solver)
+        for name, share in (("system_share", system_share), ("lower_share", lower_share)):
+            if share is not None:
+                solver[name] = share
+        problems[variant] = bench_problem(
             dataclasses.replace(scene, solver=solver),
             BenchSettings(
                 tuple(args.starts),
@@ -173,6 +189,7 @@ def main() -> None:
                     "batch_loop",
                     "system_quorum",
                     "system_share",
+                    "lower_share",
                     "max_iterations",
                 )
             },
@@ -198,8 +215,10 @@ def main() -> None:
 
 
 def _label(variant) -> str:
-    loop, trials, share = variant
-    return loop + ("" if trials is None else f" trials={trials}") + ("" if share is None else f" share={share:g}")
+    loop, trials, system_share, lower_share = variant
+    label = loop + ("" if trials is None else f" trials={trials}")
+    label += "" if system_share is None else f" system_share={system_share:g}"
+    return label + ("" if lower_share is None else f" lower_share={lower_share:g}")
 
 
 if __name__ == "__main__":

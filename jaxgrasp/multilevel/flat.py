@@ -62,6 +62,7 @@ class _Lane(NamedTuple):
     current: jax.Array  # the level being solved; -1 once all are done
     x_top: Any
     f_top: jax.Array  # the top objective at the solved lowers (valid once current == -1)
+    waited: jax.Array  # loop iterations it has waited for a round of its level (the longest-waiting go first)
 
 
 class _Start(NamedTuple):
@@ -170,6 +171,7 @@ def solve_flat(
     system_quorum: float = 0.0,
     top_steps=None,
     system_share: float = 1.0,
+    lower_share: float = 1.0,
 ) -> Solution:
     """Solve `problem` from a batch of top-level guesses `x_top0` (leading axis: starts) with per-start lower
     warm starts `lowers_warm` (bottom first, same leading axis); `params` and `tols` are shared.
@@ -181,8 +183,9 @@ def solve_flat(
     ceil(system_share * starts) waiting starts, the longest-waiting first, so that it costs that many starts' systems
     rather than every start's (a branch computes a whole batch: with many starts some start waits in almost every
     iteration, and the systems, the costly part, ran for all of them each time). The iterates are the same again;
-    the others wait. `top_steps` (traced; None: the top level's `max_steps`) caps the top-level iterations,
-    as in `MultilevelProblem.solve`.
+    the others wait. `lower_share` (static, in (0, 1]) does the same for each lower level's rounds: at most
+    ceil(lower_share * lanes) lanes solving that level take a round per iteration. `top_steps` (traced; None: the
+    top level's `max_steps`) caps the top-level iterations, as in `MultilevelProblem.solve`.
 
     Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
     """
@@ -205,9 +208,12 @@ def solve_flat(
     trials = opts.line_search_trials
     dtype = jnp.result_type(*jax.tree.leaves(x_top0))
     num_starts = jax.tree.leaves(x_top0)[0].shape[0]
-    if not 0 < system_share <= 1:
-        raise ValueError(f"solve_flat: system_share = {system_share}: expected a number in (0, 1]")
+    for name, share in (("system_share", system_share), ("lower_share", lower_share)):
+        if not 0 < share <= 1:
+            raise ValueError(f"solve_flat: {name} = {share}: expected a number in (0, 1]")
     slots = min(num_starts, math.ceil(system_share * num_starts))
+    num_lanes = num_starts * trials
+    lane_slots = min(num_lanes, math.ceil(lower_share * num_lanes))
     _, top_system, memory_template, predicts = problem.newton_functions(
         top_k, jax.tree.map(lambda a: a[0], x_top0), (), params, tols
     )
@@ -215,7 +221,7 @@ def solve_flat(
     # -- lanes: the lower levels of one top-level trial ---------------------------------------------------
     def launch(x_top, lowers) -> _Lane:
         loops = tuple(_fresh_loop(x, dtype) for x in lowers)
-        return _Lane(loops, jnp.int32(top_k - 1), x_top, jnp.asarray(jnp.inf, dtype))
+        return _Lane(loops, jnp.int32(top_k - 1), x_top, jnp.asarray(jnp.inf, dtype), jnp.int32(0))
 
     def level_round(k: int, loops: tuple[_LevelLoop, ...], x_top) -> _LevelLoop:  # one lane
         uppers = (*(loop.x for loop in loops[k + 1 :]), x_top)
@@ -229,17 +235,38 @@ def solve_flat(
 
         return _level_round(levels[k], value, system, tols[k], loops[k], dtype)
 
+    def rows_of(tree):  # (starts, trials, ...) -> (lanes, ...)
+        return jax.tree.map(lambda a: a.reshape(num_lanes, *a.shape[2:]), tree)
+
+    def lanes_of(tree):  # (lanes, ...) -> (starts, trials, ...)
+        return jax.tree.map(lambda a: a.reshape(num_starts, trials, *a.shape[1:]), tree)
+
     def lanes_round(lanes: _Lane) -> _Lane:  # every lane, leading axes (starts, trials)
         loops = list(lanes.loops)
+        took_round = jnp.zeros_like(lanes.current, dtype=bool)
         for k in range(top_k - 1, -1, -1):
-            # A level's round is computed (for every lane) only in iterations where some lane is solving it.
+            # A level's round is computed only in iterations where some lane is solving it, for every lane or, with
+            # `lower_share`, for the longest-waiting lanes solving it (gathered; the rows not solving it are unused).
             active = lanes.current == k
-            stepped = jax.lax.cond(
-                jnp.any(active),
-                lambda k=k: jax.vmap(jax.vmap(functools.partial(level_round, k)))(tuple(loops), lanes.x_top),
-                lambda k=k: loops[k],
-            )
-            loops[k] = _where_rows(active, stepped, loops[k])
+            if lane_slots == num_lanes:
+                picked = active
+                stepped = jax.lax.cond(
+                    jnp.any(active),
+                    lambda k=k: jax.vmap(jax.vmap(functools.partial(level_round, k)))(tuple(loops), lanes.x_top),
+                    lambda k=k: loops[k],
+                )
+            else:
+                _, rows = jax.lax.top_k(jnp.where(active, lanes.waited, -1).reshape(num_lanes), lane_slots)
+                picked = lanes_of(jnp.zeros(num_lanes, bool).at[rows].set(active.reshape(num_lanes)[rows]))
+
+                def gathered(k=k, rows=rows):
+                    part = jax.tree.map(lambda a: a[rows], rows_of((tuple(loops), lanes.x_top)))
+                    out = jax.vmap(functools.partial(level_round, k))(*part)
+                    return lanes_of(jax.tree.map(lambda full, new: full.at[rows].set(new), rows_of(loops[k]), out))
+
+                stepped = jax.lax.cond(jnp.any(active), gathered, lambda k=k: loops[k])
+            loops[k] = _where_rows(picked, stepped, loops[k])
+            took_round = took_round | picked
         status = jnp.stack([loop.status for loop in loops], axis=-1)
         status_now = jnp.take_along_axis(status, jnp.maximum(lanes.current, 0)[..., None], axis=-1)[..., 0]
         current = jnp.where((lanes.current >= 0) & (status_now >= 0), lanes.current - 1, lanes.current)
@@ -250,7 +277,8 @@ def solve_flat(
             lambda: jax.vmap(jax.vmap(lambda x, low: top.objective(x, low, (), params)))(lanes.x_top, lowers),
             lambda: lanes.f_top,
         )
-        return _Lane(tuple(loops), current, lanes.x_top, jnp.where(solved, f_top, lanes.f_top))
+        waited = jnp.where(took_round | (current < 0), 0, lanes.waited + 1)
+        return _Lane(tuple(loops), current, lanes.x_top, jnp.where(solved, f_top, lanes.f_top), waited)
 
     def lane_report(lane: _Lane):
         ok = jnp.all(jnp.stack([loop.status == Status.CONVERGED for loop in lane.loops]))

@@ -98,6 +98,7 @@ class PlanOptions:
     # flat loop: top-level systems computed per loop iteration, as a share of the group's starts (the longest-waiting
     # first; multilevel.solve_flat); 1: every waiting start's at once
     system_share: float = 1.0
+    lower_share: float = 1.0  # flat loop: the same for each lower level's line-search rounds, a share of the lanes
     seed: int = 0  # multi-start perturbations
 
     def __post_init__(self):
@@ -157,7 +158,7 @@ def _checked(key: str, value, where: str, error: type):
         if not is_number or not 0 <= value <= top:
             raise refuse("a number from 0 to 1" if key == "system_quorum" else "a non-negative number")
         return float(value)
-    if key == "system_share":
+    if key in ("system_share", "lower_share"):
         if not is_number or not 0 < value <= 1:
             raise refuse("a number greater than 0, at most 1")
         return float(value)

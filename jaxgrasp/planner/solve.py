@@ -173,7 +173,8 @@ def solve_group(
     problem = levels.problem(options)
     params, tols = (arrays, weights), tolerances(weights)
     lowers = (x_motion0, x_pose0)
-    sol = solve_flat(problem, x_top0, lowers, params, tols, options.system_quorum, top_steps, options.system_share)
+    quorum, shares = options.system_quorum, (options.system_share, options.lower_share)
+    sol = solve_flat(problem, x_top0, lowers, params, tols, quorum, top_steps, *shares)
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
 
 
