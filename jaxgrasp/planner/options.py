@@ -96,9 +96,12 @@ class PlanOptions:
     batch_loop: str = "auto"
     system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
     # flat loop: top-level systems computed per loop iteration, as a share of the group's starts (the longest-waiting
-    # first; multilevel.solve_flat); 1: every waiting start's at once
-    system_share: float = 1.0
-    lower_share: float = 1.0  # flat loop: the same for each lower level's line-search rounds, a share of the lanes
+    # first; multilevel.solve_flat); 1: every waiting start's at once. On an H100, 1024 UR5 starts took 15.3 s with
+    # 1, 4.2 s with 1/8 or 1/32: with many starts some start waits in almost every iteration (benchmarks/RESULTS.md)
+    system_share: float = 0.125
+    # flat loop: the same for each lower level's line-search rounds, as a share of the lanes. There 1024 starts took
+    # 4.07 s with 1, 3.77 s with 1/2, 4.66 s with 1/4 (the slowest starts' lower solves wait too long)
+    lower_share: float = 0.5
     seed: int = 0  # multi-start perturbations
 
     def __post_init__(self):
