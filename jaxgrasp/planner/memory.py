@@ -1,8 +1,9 @@
 """Whether a compiled batch of starts fits its device's memory, checked before it runs.
 
 Every start solved together carries its own Newton systems and sphere-pair Jacobians through the loops (about
-5 to 6 MiB per start for the UR5 at n = 32 in float32 on an H100, flat loop, one line-search trial a round;
-13 MiB with eight trials), so a batch of thousands of starts can outgrow an accelerator. Without this check
+0.8 MiB per start for the UR5 at n = 32 in float32 on an H100, flat loop with its default shares, one line-search
+trial a round; 5 MiB when every start's systems and rounds are computed at once, 13 MiB with eight trials too), so a
+batch of thousands of starts can outgrow an accelerator. Without this check
 such a batch ends in an allocator failure deep in the run; with it, one JaxgraspError says how many starts fit.
 """
 

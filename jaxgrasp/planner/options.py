@@ -92,7 +92,7 @@ class PlanOptions:
     # Gauss-Newton's: about half the steps at about 1.8 times the cost each; docs/method.md)
     motion_hessian: str = "gauss_newton"
     # starts solved together: "nested" (vmapped loops, lockstep), "flat" (one loop), or "auto": nested for a group
-    # of one start, flat for more (planner.solve.group_loop)
+    # of up to 16 starts, flat for more (planner.solve.group_loop)
     batch_loop: str = "auto"
     system_quorum: float = 0.0  # flat loop: share of unfinished starts that waits before top-level systems run
     # flat loop: top-level systems computed per loop iteration, as a share of the group's starts (the longest-waiting
