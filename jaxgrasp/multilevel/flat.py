@@ -7,10 +7,11 @@ Newton state of the lower level it is solving; every iteration of the loop gives
 round and Newton system of that level, lets each start whose trials are all solved take its top-level
 line-search decision, and computes the top-level Newton systems of the starts that accepted a step. Each
 piece (a level's rounds; the top systems, sensitivities through the levels below: the costly part) is computed
-only in iterations where some lane or start needs it, in a branch taken at batch level. A start's iterates are
-those `MultilevelProblem.solve` takes from its guess; what changes is that no start waits for another's inner
-loops, so the batch takes as many loop iterations as its slowest start needs in all, not the product of
-per-loop maxima.
+only in iterations where some lane or start needs it, in a branch taken at batch level, and (`system_share`,
+`lower_share`) for a gathered share of the starts or lanes that need it, the longest-waiting first. A start's
+iterates are those `MultilevelProblem.solve` takes from its guess; what changes is that no start waits for
+another's inner loops, so the batch takes as many loop iterations as its slowest start needs in all, not the
+product of per-loop maxima.
 
 Stacks it solves: every level between the bottom and the top has `uses_lower=False`, so a top-level trial point
 is evaluated by solving the levels below one after the other, top down; those levels use the Newton system of
