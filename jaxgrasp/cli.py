@@ -312,6 +312,9 @@ def _bench(args) -> int:
         ("--line-search-trials", args.line_search_trials, 1, MAX_LINE_SEARCH_TRIALS),
         ("--host-devices", args.host_devices, 1, None),
     )
+    for flag, share in (("--system-share", args.system_share), ("--lower-share", args.lower_share)):
+        if share is not None and not 0 < share <= 1:
+            raise JaxgraspError(f"{flag} {share:g}: expected a number greater than 0, at most 1")
     screen = _screening(args.screen)
     out = _output_folder(args.out)
     import jax
@@ -342,6 +345,8 @@ def _bench(args) -> int:
         motion_solver=args.motion_solver,
         motion_hessian=args.motion_hessian,
         batch_loop=args.batch_loop,
+        system_share=args.system_share,
+        lower_share=args.lower_share,
         screen=screen,
     )
     summary = run_bench(scenes, settings, out, log=print)
@@ -452,6 +457,20 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
         "(auto: nested up to 16 starts, flat for more; default: the scene's, else auto on a GPU, nested on a CPU)",
+    )
+    p.add_argument(
+        "--system-share",
+        type=float,
+        default=None,
+        help="flat loop: top-level Newton systems per loop iteration, as a share of a group's starts "
+        "(default: the scene's, else 0.125)",
+    )
+    p.add_argument(
+        "--lower-share",
+        type=float,
+        default=None,
+        help="flat loop: lower-level rounds per loop iteration, as a share of the lanes "
+        "(default: the scene's, else 0.5)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

@@ -40,6 +40,9 @@ class BenchSettings:
     motion_solver: str | None = None  # "banded" or "dense"
     motion_hessian: str | None = None  # "exact" or "gauss_newton"
     batch_loop: str | None = None  # "auto", "flat" or "nested"
+    # The flat loop's shares (PlanOptions.system_share, lower_share): they change the time, not the results.
+    system_share: float | None = None
+    lower_share: float | None = None
     screen: Screening | None = None  # screened multi-start (planner.screening); None: every start in full
     resume: bool = False
 
@@ -104,11 +107,13 @@ def run_bench(
 
 
 SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
+# Recorded in every line but no part of a batch's key: like `chunk`, they change how long a batch takes, not its plans.
+LOOP_SETTINGS = ("system_share", "lower_share")
 
 
 def _bench_options(scene: Scene, settings: BenchSettings) -> PlanOptions:
     """The scene's options (device defaults included) with the settings' overrides."""
-    overrides = {name: getattr(settings, name) for name in (*SOLVER_SETTINGS, "max_iterations")}
+    overrides = {name: getattr(settings, name) for name in (*SOLVER_SETTINGS, *LOOP_SETTINGS, "max_iterations")}
     return dataclasses.replace(scene_options(scene), **{k: v for k, v in overrides.items() if v is not None})
 
 
@@ -155,7 +160,7 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             solve_s_repeats=timings,
             steps=scene.steps,
             **dict(context, device_count=len(devices)),
-            **{name: getattr(problem.options, name) for name in SOLVER_SETTINGS},
+            **{name: getattr(problem.options, name) for name in (*SOLVER_SETTINGS, *LOOP_SETTINGS)},
         )
         for i in range(k)
     ]
