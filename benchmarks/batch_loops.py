@@ -11,6 +11,7 @@ each K, to size a batch before a device is at hand.
     python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --line-search-trials 1 8
     python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --system-shares 0.125 \
         --lower-shares 1 0.5
+    python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --gather-widths 1 2 3
 """
 
 from __future__ import annotations
@@ -57,6 +58,13 @@ def main() -> None:
         "(default: the scene's)",
     )
     parser.add_argument(
+        "--gather-widths",
+        type=int,
+        nargs="+",
+        default=[None],
+        help="flat loop: batch widths per gathered piece, one batch of each (default: the scene's)",
+    )
+    parser.add_argument(
         "--line-search-trials",
         type=int,
         nargs="+",
@@ -95,19 +103,19 @@ def main() -> None:
         scene = with_steps(scene, args.steps)
     # The quorum through the scene's solver table, which the bench's own options read.
     scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
-    # A variant is (loop, line-search trials, system share, lower share); each is one problem, compiled for each
-    # of its K. The shares are the flat loop's.
-    shares = list(itertools.product(args.system_shares, args.lower_shares))
+    # A variant is (loop, line-search trials, system share, lower share, gather widths); each is one problem,
+    # compiled for each of its K. The shares and widths are the flat loop's.
+    shares = list(itertools.product(args.system_shares, args.lower_shares, args.gather_widths))
     variants = [
-        (loop, trials, *(share if loop == "flat" else (None, None)))
+        (loop, trials, *(share if loop == "flat" else (None, None, None)))
         for loop, trials, share in itertools.product(args.loops, args.line_search_trials, shares)
     ]
     variants = list(dict.fromkeys(variants))
     problems = {}
     for variant in variants:
-        loop, trials, system_share, lower_share = variant
+        loop, trials, system_share, lower_share, widths = variant
         solver = dict(scene.solver)
-        for name, share in (("system_share", system_share), ("lower_share", lower_share)):
+        for name, share in (("system_share", system_share), ("lower_share", lower_share), ("gather_widths", widths)):
             if share is not None:
                 solver[name] = share
         problems[variant] = bench_problem(
@@ -190,6 +198,7 @@ def main() -> None:
                     "system_quorum",
                     "system_share",
                     "lower_share",
+                    "gather_widths",
                     "max_iterations",
                 )
             },
@@ -215,10 +224,11 @@ def main() -> None:
 
 
 def _label(variant) -> str:
-    loop, trials, system_share, lower_share = variant
+    loop, trials, system_share, lower_share, widths = variant
     label = loop + ("" if trials is None else f" trials={trials}")
     label += "" if system_share is None else f" system_share={system_share:g}"
-    return label + ("" if lower_share is None else f" lower_share={lower_share:g}")
+    label += "" if lower_share is None else f" lower_share={lower_share:g}"
+    return label + ("" if widths is None else f" gather_widths={widths}")
 
 
 if __name__ == "__main__":

@@ -299,7 +299,7 @@ def _select_platform(jax, platform: str | None) -> None:
 
 
 def _bench(args) -> int:
-    from .planner.options import MAX_ITERATIONS, MAX_LINE_SEARCH_TRIALS
+    from .planner.options import MAX_GATHER_WIDTHS, MAX_ITERATIONS, MAX_LINE_SEARCH_TRIALS
     from .scene.timeline import MAX_STEPS
 
     _check_ranges(
@@ -311,6 +311,7 @@ def _bench(args) -> int:
         ("--chunk", args.chunk, 0, None),
         ("--line-search-trials", args.line_search_trials, 1, MAX_LINE_SEARCH_TRIALS),
         ("--host-devices", args.host_devices, 1, None),
+        ("--gather-widths", args.gather_widths, 1, MAX_GATHER_WIDTHS),
     )
     for flag, share in (("--system-share", args.system_share), ("--lower-share", args.lower_share)):
         if share is not None and not 0 < share <= 1:
@@ -347,6 +348,7 @@ def _bench(args) -> int:
         batch_loop=args.batch_loop,
         system_share=args.system_share,
         lower_share=args.lower_share,
+        gather_widths=args.gather_widths,
         screen=screen,
     )
     summary = run_bench(scenes, settings, out, log=print)
@@ -471,6 +473,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="flat loop: lower-level rounds per loop iteration, as a share of the lanes "
         "(default: the scene's, else 0.5)",
+    )
+    p.add_argument(
+        "--gather-widths",
+        type=int,
+        default=None,
+        help="flat loop: batch widths each shared piece is compiled at, each 8 times narrower than the one above; "
+        "an iteration computes it at the narrowest that holds the starts needing it (default: the scene's, else 1)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

@@ -88,7 +88,8 @@ def test_results_lines_and_summaries_parse(unsharded):
         # The CPU defaults: every extra trial costs there, and the banded scans do the least work.
         settings = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
         assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "nested")
-        assert (line["system_share"], line["lower_share"]) == (0.125, 0.5)  # the flat loop's, recorded regardless
+        # the flat loop's, recorded regardless
+        assert (line["system_share"], line["lower_share"], line["gather_widths"]) == (0.125, 0.5, 1)
         assert line["success"] == (line["status"] == "converged")
         assert line["status"] in {line["solver_status"], "infeasible"}
         assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}
@@ -186,6 +187,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--line-search-trials", "0"], "--line-search-trials 0: expected integers from 1 to 64"),
         (["--system-share", "0"], "--system-share 0: expected a number greater than 0, at most 1"),
         (["--lower-share", "2"], "--lower-share 2: expected a number greater than 0, at most 1"),
+        (["--gather-widths", "5"], "--gather-widths 5: expected integers from 1 to 4"),
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
         (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
         (["--motion-hessian", "bfgs"], "argument --motion-hessian: invalid choice: 'bfgs'"),

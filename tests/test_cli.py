@@ -140,6 +140,7 @@ def test_console_script_error_has_no_traceback():
         ("system_quorum = 2", "solver.system_quorum = 2: expected a number from 0 to 1"),
         ("system_share = 0", "solver.system_share = 0: expected a number greater than 0, at most 1"),
         ("lower_share = 1.5", "solver.lower_share = 1.5: expected a number greater than 0, at most 1"),
+        ("gather_widths = 0", "solver.gather_widths = 0: expected an integer from 1 to 4"),
         ("max_pose_step = 0", "solver.max_pose_step = 0: expected a positive number (rad)"),
         ("max_grasp_step = -0.1", "solver.max_grasp_step = -0.1: expected a positive number (m)"),
         ("max_iterations = 100000", "solver.max_iterations = 100000: expected an integer from 0 to 10000"),

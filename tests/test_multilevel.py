@@ -834,28 +834,30 @@ def flat_stack(top_options: NewtonOptions, top_hessian: DenseHessian) -> Multile
 @pytest.mark.parametrize(
     "top_options, top_hessian, quorum, shares",
     [
-        (NewtonOptions(max_steps=40), DenseHessian(), 0.0, (1.0, 1.0)),
-        (NewtonOptions(max_steps=40, line_search_trials=3, objective_rtol=1e-9), DenseHessian(), 0.0, (1.0, 1.0)),
-        (NewtonOptions(max_steps=40), DenseHessian(), 1.0, (1.0, 1.0)),  # systems wait for every unfinished start
+        (NewtonOptions(max_steps=40), DenseHessian(), 0.0, (1.0, 1.0, 1)),
+        (NewtonOptions(max_steps=40, line_search_trials=3, objective_rtol=1e-9), DenseHessian(), 0.0, (1.0, 1.0, 1)),
+        # systems wait for every unfinished start; every piece at two widths, all five rows or one
+        (NewtonOptions(max_steps=40), DenseHessian(), 1.0, (1.0, 1.0, 3)),
         # a cap that stops some starts early; two of the five starts' systems a round (the secant's memory gathered),
-        # and each lower level's rounds for two of the five lanes
-        (NewtonOptions(max_steps=6), DenseHessian(secant=True), 0.5, (0.4, 0.4)),
-        (NewtonOptions(max_steps=40, hinge_step=True), DenseHessian(tensor_levels=(0, 1)), 0.0, (1.0, 1.0)),
+        # and each lower level's rounds for two of the five lanes, at widths two and one
+        (NewtonOptions(max_steps=6), DenseHessian(secant=True), 0.5, (0.4, 0.4, 2)),
+        (NewtonOptions(max_steps=40, hinge_step=True), DenseHessian(tensor_levels=(0, 1)), 0.0, (1.0, 1.0, 1)),
         # one start's system a round and three of the fifteen lanes' rounds: the others wait, longest-waiting first
-        (NewtonOptions(max_steps=40, line_search_trials=3, hinge_step=True), DenseHessian(), 0.0, (0.2, 0.2)),
+        (NewtonOptions(max_steps=40, line_search_trials=3, hinge_step=True), DenseHessian(), 0.0, (0.2, 0.2, 2)),
     ],
     ids=["backtracking", "trials-rtol", "full-quorum", "secant-capped-shared", "hinge-tensor", "trials-hinge-one"],
 )
 def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_options, top_hessian, quorum, shares):
     # Starts that converge, fail their line search or hit the cap at different iterations: each start in the
     # flat loop must take the iterates, statuses and lower-level work of its own nested solve, whatever the share
-    # of starts whose top-level systems, and of lanes whose lower-level rounds, a loop iteration computes.
+    # of starts whose top-level systems, and of lanes whose lower-level rounds, a loop iteration computes, and at
+    # whatever batch width.
     problem = flat_stack(top_options, top_hessian)
     tols = (1e-12, 1e-11, 1e-8)
     starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
     warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
     nested = jax.jit(jax.vmap(problem.solve, in_axes=(0, 0, None, None)))(starts, warm, T_PARAMS, tols)
-    flat = jax.jit(solve_flat, static_argnums=(0, 5, 7, 8))(
+    flat = jax.jit(solve_flat, static_argnums=(0, 5, 7, 8, 9))(
         problem, starts, warm, T_PARAMS, tols, quorum, None, *shares
     )
     for name in ("status", "iterations", "lower_iterations"):
@@ -863,7 +865,7 @@ def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_optio
     np.testing.assert_array_equal(flat.lower_ok, nested.lower_ok)
     # Gathered systems are computed in batches of another width, whose rounding differs; a start whose line search
     # fails sits where that grows (its nested solve alone, a batch of one, differs from the batch of five by 3e-6).
-    gathered = shares != (1.0, 1.0)
+    gathered = shares != (1.0, 1.0, 1)
     rounding = np.where(np.asarray(nested.stats.status) == Status.CONVERGED, 1e-12, 1e-5 if gathered else 1e-12)
     for xf, xn in zip(flat.xs, nested.xs, strict=True):
         assert np.all(np.abs(xf - xn).reshape(5, -1) <= rounding[:, None])
@@ -902,9 +904,11 @@ def test_flat_loop_refuses_a_middle_level_that_reads_the_levels_below():
         solve_flat(DENSE_TRI, jnp.zeros((2, N_TOP)), (jnp.zeros((2, N_BOT)), jnp.zeros((2, N_MID))), T_PARAMS, TRI_TOLS)
 
 
-def test_flat_loop_refuses_a_share_outside_zero_to_one():
+def test_flat_loop_refuses_a_share_outside_zero_to_one_and_no_width():
     stack = flat_stack(NewtonOptions(), DenseHessian())
     warm = (jnp.zeros((2, N_STEPS, DIM)), jnp.zeros((2, N_MID)))
     for name, share in (("system_share", 0.0), ("lower_share", 1.5)):
         with pytest.raises(ValueError, match=rf"{name} = {share}: expected a number in \(0, 1\]"):
             solve_flat(stack, jnp.zeros((2, N_TOP)), warm, T_PARAMS, TRI_TOLS, **{name: share})
+    with pytest.raises(ValueError, match=r"widths = 0: expected a whole number of at least 1"):
+        solve_flat(stack, jnp.zeros((2, N_TOP)), warm, T_PARAMS, TRI_TOLS, widths=0)

@@ -92,6 +92,56 @@ class _Start(NamedTuple):
     waited: jax.Array  # loop iterations spent waiting for its Newton system (the longest-waiting go first)
 
 
+def _scoped(name: str):
+    """Runs a piece of the loop under a named scope, so that a profile attributes its kernels to it."""
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def scoped(*args, **kwargs):
+            with jax.named_scope(f"flat_{name}"):
+                return fn(*args, **kwargs)
+
+        return scoped
+
+    return wrap
+
+
+# Each narrower width of a gathered piece is this many times narrower than the one above.
+_WIDTH_RATIO = 8
+
+
+def _widths(widest: int, count: int) -> tuple[int, ...]:
+    """`count` batch widths from `widest` down, each `_WIDTH_RATIO` times narrower (at least 1), without repeats."""
+    return tuple(dict.fromkeys(max(1, -(-widest // _WIDTH_RATIO**i)) for i in range(count)))
+
+
+def _gathered(need, waited, widths, compute, current):
+    """`current` (a pytree, leading axis: rows) with the rows that `need` a piece recomputed, and the mask of
+    the recomputed rows.
+
+    `compute(rows)` gives the new values of those rows (a batch of `len(rows)`). At most `widths[0]` rows are
+    recomputed, the longest-`waited` first, in a batch of the narrowest of `widths` (descending) that holds them
+    all: a branch per width, taken at batch level, so that an iteration where few rows need the piece costs a
+    narrow batch, and one where none do costs nothing.
+    """
+    num_rows = need.shape[0]
+    count = jnp.sum(need)
+
+    def at_width(w):
+        def run():
+            rows = jnp.arange(num_rows) if w == num_rows else jax.lax.top_k(jnp.where(need, waited, -1), w)[1]
+            picked = jnp.zeros_like(need).at[rows].set(need[rows])
+            new = jax.tree.map(lambda full, part: full.at[rows].set(part), current, compute(rows))
+            return _where_rows(picked, new, current), picked
+
+        return run
+
+    ascending = widths[::-1]
+    wider = jnp.sum(count > jnp.asarray(ascending))  # widths too narrow for every needing row
+    index = jnp.where(count == 0, 0, 1 + jnp.minimum(wider, len(widths) - 1))
+    return jax.lax.switch(index, [lambda: (current, jnp.zeros_like(need))] + [at_width(w) for w in ascending])
+
+
 def _where(cond, new, old):
     return jax.tree.map(lambda a, b: jnp.where(cond, a, b), new, old)
 
@@ -173,6 +223,7 @@ def solve_flat(
     top_steps=None,
     system_share: float = 1.0,
     lower_share: float = 1.0,
+    widths: int = 1,
 ) -> Solution:
     """Solve `problem` from a batch of top-level guesses `x_top0` (leading axis: starts) with per-start lower
     warm starts `lowers_warm` (bottom first, same leading axis); `params` and `tols` are shared.
@@ -185,7 +236,10 @@ def solve_flat(
     rather than every start's (a branch computes a whole batch: with many starts some start waits in almost every
     iteration, and the systems, the costly part, ran for all of them each time). The iterates are the same again;
     the others wait. `lower_share` (static, in (0, 1]) does the same for each lower level's rounds: at most
-    ceil(lower_share * lanes) lanes solving that level take a round per iteration. `top_steps` (traced; None: the
+    ceil(lower_share * lanes) lanes solving that level take a round per iteration. `widths` (static, at least 1):
+    each of these pieces is compiled at that many batch widths, from its share's down, each 8 times narrower, and an
+    iteration computes a piece at the narrowest width that holds every start or lane needing it: once most starts
+    are done, the last ones' iterations cost a narrow batch rather than the share's. `top_steps` (traced; None: the
     top level's `max_steps`) caps the top-level iterations, as in `MultilevelProblem.solve`.
 
     Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
@@ -212,9 +266,12 @@ def solve_flat(
     for name, share in (("system_share", system_share), ("lower_share", lower_share)):
         if not 0 < share <= 1:
             raise ValueError(f"solve_flat: {name} = {share}: expected a number in (0, 1]")
-    slots = min(num_starts, math.ceil(system_share * num_starts))
+    if not (isinstance(widths, int) and widths >= 1):
+        raise ValueError(f"solve_flat: widths = {widths!r}: expected a whole number of at least 1")
     num_lanes = num_starts * trials
-    lane_slots = min(num_lanes, math.ceil(lower_share * num_lanes))
+    system_widths = _widths(min(num_starts, math.ceil(system_share * num_starts)), widths)
+    lane_widths = _widths(min(num_lanes, math.ceil(lower_share * num_lanes)), widths)
+    value_widths = _widths(num_lanes, widths)
     _, top_system, memory_template, predicts = problem.newton_functions(
         top_k, jax.tree.map(lambda a: a[0], x_top0), (), params, tols
     )
@@ -234,7 +291,8 @@ def solve_flat(
         def system(x):
             return levels[k].hessian.newton_system(levels[k].objective, None, x, warm_lowers, uppers, params)
 
-        return _level_round(levels[k], value, system, tols[k], loops[k], dtype)
+        with jax.named_scope(f"flat_round_{levels[k].name or k}"):  # a profile attributes the kernels to it
+            return _level_round(levels[k], value, system, tols[k], loops[k], dtype)
 
     def rows_of(tree):  # (starts, trials, ...) -> (lanes, ...)
         return jax.tree.map(lambda a: a.reshape(num_lanes, *a.shape[2:]), tree)
@@ -246,40 +304,31 @@ def solve_flat(
         loops = list(lanes.loops)
         took_round = jnp.zeros_like(lanes.current, dtype=bool)
         for k in range(top_k - 1, -1, -1):
-            # A level's round is computed only in iterations where some lane is solving it, for every lane or, with
-            # `lower_share`, for the longest-waiting lanes solving it (gathered; the rows not solving it are unused).
+            # A level's round is computed only in iterations where some lane is solving it, for the longest-waiting
+            # lanes solving it (at most `lower_share` of them).
             active = lanes.current == k
-            if lane_slots == num_lanes:
-                picked = active
-                stepped = jax.lax.cond(
-                    jnp.any(active),
-                    lambda k=k: jax.vmap(jax.vmap(functools.partial(level_round, k)))(tuple(loops), lanes.x_top),
-                    lambda k=k: loops[k],
-                )
-            else:
-                _, rows = jax.lax.top_k(jnp.where(active, lanes.waited, -1).reshape(num_lanes), lane_slots)
-                picked = lanes_of(jnp.zeros(num_lanes, bool).at[rows].set(active.reshape(num_lanes)[rows]))
 
-                def gathered(k=k, rows=rows):
-                    part = jax.tree.map(lambda a: a[rows], rows_of((tuple(loops), lanes.x_top)))
-                    out = jax.vmap(functools.partial(level_round, k))(*part)
-                    return lanes_of(jax.tree.map(lambda full, new: full.at[rows].set(new), rows_of(loops[k]), out))
+            def rounds(rows, k=k):
+                part = jax.tree.map(lambda a: a[rows], rows_of((tuple(loops), lanes.x_top)))
+                return jax.vmap(functools.partial(level_round, k))(*part)
 
-                stepped = jax.lax.cond(jnp.any(active), gathered, lambda k=k: loops[k])
-            loops[k] = _where_rows(picked, stepped, loops[k])
+            stepped, picked = _gathered(
+                active.reshape(num_lanes), lanes.waited.reshape(num_lanes), lane_widths, rounds, rows_of(loops[k])
+            )
+            loops[k], picked = lanes_of(stepped), lanes_of(picked)
             took_round = took_round | picked
         status = jnp.stack([loop.status for loop in loops], axis=-1)
         status_now = jnp.take_along_axis(status, jnp.maximum(lanes.current, 0)[..., None], axis=-1)[..., 0]
         current = jnp.where((lanes.current >= 0) & (status_now >= 0), lanes.current - 1, lanes.current)
         solved = (lanes.current == 0) & (current < 0)
         lowers = tuple(loop.x for loop in loops)
-        f_top = jax.lax.cond(
-            jnp.any(solved),
-            lambda: jax.vmap(jax.vmap(lambda x, low: top.objective(x, low, (), params)))(lanes.x_top, lowers),
-            lambda: lanes.f_top,
-        )
+        # Every lane solved this iteration gets its top objective (the widest width holds them all).
+        values = _scoped("top_value")(lambda x, low: top.objective(x, low, (), params))
+        values_of = lambda rows: jax.vmap(values)(*jax.tree.map(lambda a: a[rows], rows_of((lanes.x_top, lowers))))  # noqa: E731
+        no_wait = jnp.zeros(num_lanes, jnp.int32)
+        f_top, _ = _gathered(solved.reshape(num_lanes), no_wait, value_widths, values_of, rows_of(lanes.f_top))
         waited = jnp.where(took_round | (current < 0), 0, lanes.waited + 1)
-        return _Lane(tuple(loops), current, lanes.x_top, jnp.where(solved, f_top, lanes.f_top), waited)
+        return _Lane(tuple(loops), current, lanes.x_top, lanes_of(f_top), waited)
 
     def lane_report(lane: _Lane):
         ok = jnp.all(jnp.stack([loop.status == Status.CONVERGED for loop in lane.loops]))
@@ -289,6 +338,7 @@ def solve_flat(
     def trial_steps(s: _Start):  # while refining, every lane tries the hinge step, as in `newton_minimize`
         return jnp.where(s.refining, s.t, s.t * 0.5 ** jnp.arange(trials, dtype=dtype))
 
+    @_scoped("lanes_launch")
     def launch_round(s: _Start):
         ts = trial_steps(s)
         along = lambda t, a, da: jax.tree.map(lambda x, d: x + t * d, a, da)  # noqa: E731
@@ -296,6 +346,7 @@ def solve_flat(
         return jax.vmap(launch)(x_ts, jax.vmap(lambda t: along(t, s.lowers, s.d_lowers))(ts))
 
     # -- the top level's line-search decision, once a start's trials are solved -----------------------------
+    @_scoped("top_decision")
     def decide(s: _Start, lanes: _Lane) -> _Start:
         ts = trial_steps(s)
         slope = _dot(s.g, s.d)
@@ -344,6 +395,7 @@ def solve_flat(
         return _where(refine, on_refine, _where(accepted, on_accept, _where(exhausted, on_fail, on_retry)))
 
     # -- the top level's Newton system at an accepted point ------------------------------------------------
+    @_scoped("top_iteration_end")
     def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers) -> _Start:
         gnorm = _norm(g_t)
         it = s.it + 1
@@ -379,6 +431,7 @@ def solve_flat(
             waited=jnp.int32(0),
         )
 
+    @_scoped("top_system")
     def systems(s: _Start):
         out = top_system(s.x, s.lowers) if memory_template is None else top_system(s.x, s.lowers, s.memory)
         memory = s.memory if memory_template is None else out[2]
@@ -432,20 +485,10 @@ def solve_flat(
         busy = jnp.any((starts.phase == _SEARCH)[:, None] & (lanes.current >= 0))
         quorum = jnp.sum(waiting) >= system_quorum * jnp.sum(starts.phase != _DONE)
         run = jnp.any(waiting) & (quorum | ~busy)
-        # The top-level systems run only in iterations that need them: the branch is taken at batch level.
+        # The top-level systems run only in iterations that need them, for the longest-waiting starts.
         kept = (starts.g, starts.d, starts.memory, starts.d_lowers)
-        if slots == num_starts:
-            g, d, memory, d_lowers = jax.lax.cond(run, lambda: jax.vmap(systems)(starts), lambda: kept)
-            finished = waiting & run
-        else:  # gathered: the rows of starts not waiting are computed but never used
-            _, rows = jax.lax.top_k(jnp.where(waiting, starts.waited, -1), slots)
-
-            def gathered():
-                out = jax.vmap(systems)(jax.tree.map(lambda a: a[rows], starts))
-                return jax.tree.map(lambda full, part: full.at[rows].set(part), kept, out)
-
-            g, d, memory, d_lowers = jax.lax.cond(run, gathered, lambda: kept)
-            finished = jnp.zeros_like(waiting).at[rows].set(waiting[rows]) & run
+        systems_of = lambda rows: jax.vmap(systems)(jax.tree.map(lambda a: a[rows], starts))  # noqa: E731
+        (g, d, memory, d_lowers), finished = _gathered(waiting & run, starts.waited, system_widths, systems_of, kept)
         starts = _where_rows(finished, jax.vmap(finish_iteration)(starts, g, d, memory, d_lowers), starts)
         starts = starts._replace(waited=jnp.where(starts.phase == _SYSTEM, starts.waited + 1, 0))
         relaunch = (solved | finished) & (starts.phase == _SEARCH)

@@ -23,7 +23,13 @@ BATCH_LOOPS = ("auto", "flat", "nested")
 # Upper bounds of the integer options: past them a plan's histories and trial batches outgrow any memory.
 MAX_ITERATIONS = 10_000
 MAX_LINE_SEARCH_TRIALS = 64
-_MOST = {"line_search_trials": MAX_LINE_SEARCH_TRIALS, "seed": 2**31 - 1, "contact_window": MAX_ITERATIONS}
+MAX_GATHER_WIDTHS = 4  # a width per branch copy of the costliest pieces: each adds to the compile time
+_MOST = {
+    "line_search_trials": MAX_LINE_SEARCH_TRIALS,
+    "gather_widths": MAX_GATHER_WIDTHS,
+    "seed": 2**31 - 1,
+    "contact_window": MAX_ITERATIONS,
+}
 # m per rad: how far an angle of the top level counts in `max_grasp_step` (a 0.1 m lever arm, the scale at which
 # the IK term weighs rotation errors)
 ANGLE_LENGTH = 0.1
@@ -102,6 +108,9 @@ class PlanOptions:
     # flat loop: the same for each lower level's line-search rounds, as a share of the lanes. There 1024 starts took
     # 4.07 s with 1, 3.77 s with 1/2, 4.66 s with 1/4 (the slowest starts' lower solves wait too long)
     lower_share: float = 0.5
+    # flat loop: batch widths each gathered piece is compiled at, from its share's down, each 8 times narrower; an
+    # iteration computes a piece at the narrowest that holds the starts needing it (multilevel.solve_flat)
+    gather_widths: int = 1
     seed: int = 0  # multi-start perturbations
 
     def __post_init__(self):
@@ -180,7 +189,7 @@ def _checked(key: str, value, where: str, error: type):
             raise refuse("true or false")
         return value
     if key in _STATIC_NAMES:
-        least = 1 if key == "line_search_trials" else 0
+        least = 1 if key in ("line_search_trials", "gather_widths") else 0
         most = _MOST.get(key, MAX_ITERATIONS)
         if not isinstance(value, numbers.Integral) or isinstance(value, bool) or not least <= value <= most:
             raise refuse(f"an integer from {least} to {most}")

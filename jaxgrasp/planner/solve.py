@@ -174,7 +174,7 @@ def solve_group(
     params, tols = (arrays, weights), tolerances(weights)
     lowers = (x_motion0, x_pose0)
     quorum, shares = options.system_quorum, (options.system_share, options.lower_share)
-    sol = solve_flat(problem, x_top0, lowers, params, tols, quorum, top_steps, *shares)
+    sol = solve_flat(problem, x_top0, lowers, params, tols, quorum, top_steps, *shares, options.gather_widths)
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
 
 
