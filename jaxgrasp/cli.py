@@ -479,7 +479,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="flat loop: batch widths each shared piece is compiled at, each 8 times narrower than the one above; "
-        "an iteration computes it at the narrowest that holds the starts needing it (default: the scene's, else 1)",
+        "an iteration computes it at the narrowest that holds the starts needing it (default: the scene's, else 3)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

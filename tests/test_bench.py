@@ -57,8 +57,10 @@ def sharded(args, tmp_path_factory):
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"  # keeps conftest's
     with (out / "log.txt").open("w") as log:
         proc = subprocess.Popen(
-            # Each shard's starts by the flat loop; the reference solves them one by one in nested loops.
-            [*CLI, *args, "--platform", "cpu", "--chunk", "0", "--batch-loop", "flat", "--out", str(out)],
+            # Each shard's starts by the flat loop; the reference solves them one by one in nested loops. One width
+            # per gathered piece keeps the compile short (tests/test_multilevel.py covers the widths).
+            [*CLI, *args, "--platform", "cpu", "--chunk", "0", "--batch-loop", "flat", "--gather-widths", "1"]
+            + ["--out", str(out)],
             env=dict(os.environ, XLA_FLAGS=flags, JAXGRASP_CACHE_DIR=""),
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -89,7 +91,7 @@ def test_results_lines_and_summaries_parse(unsharded):
         settings = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
         assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "nested")
         # the flat loop's, recorded regardless
-        assert (line["system_share"], line["lower_share"], line["gather_widths"]) == (0.125, 0.5, 1)
+        assert (line["system_share"], line["lower_share"], line["gather_widths"]) == (0.125, 0.5, 3)
         assert line["success"] == (line["status"] == "converged")
         assert line["status"] in {line["solver_status"], "infeasible"}
         assert line["solver_status"] in set(STATUS_NAMES.values()) - {"nonfinite"}

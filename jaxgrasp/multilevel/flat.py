@@ -8,7 +8,8 @@ round and Newton system of that level, lets each start whose trials are all solv
 line-search decision, and computes the top-level Newton systems of the starts that accepted a step. Each
 piece (a level's rounds; the top systems, sensitivities through the levels below: the costly part) is computed
 only in iterations where some lane or start needs it, in a branch taken at batch level, and (`system_share`,
-`lower_share`) for a gathered share of the starts or lanes that need it, the longest-waiting first. A start's
+`lower_share`) for a gathered share of the starts or lanes that need it, the longest-waiting first, in a batch
+of the narrowest of `widths` batch widths that holds them (once most starts are done, a narrow one). A start's
 iterates are those `MultilevelProblem.solve` takes from its guess; what changes is that no start waits for
 another's inner loops, so the batch takes as many loop iterations as its slowest start needs in all, not the
 product of per-loop maxima.

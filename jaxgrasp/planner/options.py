@@ -109,8 +109,10 @@ class PlanOptions:
     # 4.07 s with 1, 3.77 s with 1/2, 4.66 s with 1/4 (the slowest starts' lower solves wait too long)
     lower_share: float = 0.5
     # flat loop: batch widths each gathered piece is compiled at, from its share's down, each 8 times narrower; an
-    # iteration computes a piece at the narrowest that holds the starts needing it (multilevel.solve_flat)
-    gather_widths: int = 1
+    # iteration computes a piece at the narrowest that holds the starts needing it (multilevel.solve_flat). On an
+    # H100 1024 starts took 2.64 s with 3, 3.80 s with 1 (the last starts' iterations ran at the share's width), for
+    # 1.7 times the compile time
+    gather_widths: int = 3
     seed: int = 0  # multi-start perturbations
 
     def __post_init__(self):
