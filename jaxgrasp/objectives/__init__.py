@@ -6,7 +6,6 @@ from .collision import penetration_penalty as penetration_penalty
 from .collision import penetration_residual as penetration_residual
 from .collision import plane_clearance as plane_clearance
 from .collision import sphere_clearance as sphere_clearance
-from .collision import sphere_clearance_jacobian as sphere_clearance_jacobian
 from .ik import pose_error as pose_error
 from .ik import rotation_angle as rotation_angle
 from .motion import joint_limit_residuals as joint_limit_residuals

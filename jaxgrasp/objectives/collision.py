@@ -25,22 +25,6 @@ def sphere_clearance(c_a: jax.Array, r_a: jax.Array, c_b: jax.Array, r_b: jax.Ar
     return _safe_norm(c_a - c_b) - r_a - r_b
 
 
-def sphere_clearance_jacobian(
-    c_a: jax.Array, jac_a: jax.Array, c_b: jax.Array, jac_b: jax.Array | None = None
-) -> jax.Array:
-    """Jacobian `(..., dof)` of `sphere_clearance` from the centres `(..., 3)` and their Jacobians `(..., 3, dof)`.
-
-    d clearance = n . (d c_a - d c_b) with n the unit vector from c_b to c_a; `jac_b` None: c_b is fixed. The
-    Jacobians broadcast against the centres, so that a sphere's Jacobian serves all its pairs without copies.
-    """
-    v = c_a - c_b
-    sq = jnp.sum(v**2, axis=-1, keepdims=True)
-    # Zero where `_safe_norm` clamps, as its derivative is there.
-    normal = jnp.where(sq > 1e-18, v / jnp.sqrt(jnp.where(sq > 1e-18, sq, 1.0)), 0.0)[..., None]
-    jac = jnp.sum(normal * jac_a, axis=-2)
-    return jac if jac_b is None else jac - jnp.sum(normal * jac_b, axis=-2)
-
-
 def plane_clearance(c: jax.Array, r: jax.Array, height: jax.Array) -> jax.Array:
     """Signed distance of spheres `(..., 3)` above the horizontal plane z = height."""
     return c[..., 2] - r - height

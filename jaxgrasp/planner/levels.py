@@ -89,26 +89,22 @@ class PlannerLevels:
         if exact:
             per_step, g_steps = self._motion_step_hessians(q, x_top, params)
         else:
-            per_step, g_steps = self._motion_step_gauss_newton(q, x_top, params)
+            jac, residuals = self._motion_step_jacobians(q, x_top, params)
+            per_step, g_steps = 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
         velocity_weights = arrays.velocity_weights.astype(q.dtype)
         quadratic = jax.grad(lambda q_: w.smooth * smoothness(q_) + w.slow * slowness(q_, velocity_weights))(q)
         # Pinned entries hold keyframe values in q; their x_motion entries only see the placeholder term.
         g = jnp.where(arrays.pinned, x_motion, quadratic + g_steps)
         return g, self._motion_bands(per_step, params)
 
-    def _motion_step_gauss_newton(self, q, x_top, params):
-        """Every step's 2 J^T J `(T, dof, dof)` and 2 J^T r `(T, dof)` of `motion_step_residuals`."""
-        arrays, w = params
-        grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
-        limit_of = lambda q_i: jnp.sqrt(w.limits) * terms.limit_residuals(arrays, q_i, w)  # noqa: E731
+    def _motion_step_jacobians(self, q, x_top, params):
+        """Every step's residual Jacobian `(T, R, dof)` and residuals `(T, R)` (the primal of the same pass)."""
 
-        def one_step(q_i, step):
-            # Each limit residual is one joint's: a tangent of ones gives the diagonal of their Jacobian.
-            limit, slope = jax.jvp(limit_of, (q_i,), (jnp.ones_like(q_i),))
-            jtj, jtr = terms.step_collision_gauss_newton(self.robot, arrays, q_i, step, grasps, h_rot, h_pos, w)
-            return 2 * (jtj + jnp.diag(slope**2)), 2 * (jtr + slope * limit)
+        def with_value(q_i, step):
+            r = self.motion_step_residuals(q_i, step, x_top, params)
+            return r, r
 
-        return jax.vmap(one_step)(q, jnp.arange(q.shape[0]))
+        return jax.vmap(jax.jacfwd(with_value, has_aux=True))(q, jnp.arange(q.shape[0]))
 
     def _motion_step_hessians(self, q, x_top, params):
         """Every step's terms' Hessian `(T, dof, dof)` and gradient `(T, dof)` (the primal of the same pass)."""

@@ -18,7 +18,6 @@ from ..objectives import (
     plane_clearance,
     pose_error,
     sphere_clearance,
-    sphere_clearance_jacobian,
 )
 from ..robots import Robot
 from ..robots.kinematics import tcp_and_spheres
@@ -108,95 +107,46 @@ def block_poses(arrays: ProblemArrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
     return sel(r_carried, r_hand, r_static, mode[:, None, None]), sel(p_carried, p_hand, p_static, mode[:, None])
 
 
-def step_points(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
-    """The moving points of one step: robot sphere centres `(S, 3)` and block sphere centres `(B, Kb, 3)`."""
-    r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
-    r_b, p_b = block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
-    block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
-    return centres, block_centres
-
-
 def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
     """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs."""
-    points = step_points(robot, arrays, q, step, grasps, h_rot, h_pos)
-    return [(clearance, active) for clearance, active, _ in _pair_groups(robot, arrays, step, points, None)]
-
-
-def step_clearance_jacobians(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
-    """`step_clearances` with each group's Jacobian `(..., dof)`, as (clearance, active, jacobian) triples.
-
-    The Jacobians are assembled from the moving points' Jacobians (n . (J_a - J_b) per pair): forward mode
-    through the pairs would push every tangent through every pair's intermediates, most of it for pairs far
-    outside the margin (benchmarks/RESULTS.md has the costs).
-    """
-    points_of = lambda q_: (step_points(robot, arrays, q_, step, grasps, h_rot, h_pos),) * 2  # noqa: E731
-    jacobians, points = jax.jacfwd(points_of, has_aux=True)(q)
-    return _pair_groups(robot, arrays, step, points, jacobians)
-
-
-def _pair_groups(robot: Robot, arrays: ProblemArrays, step, points, jacobians):
-    """(clearance, active, jacobian or None) of each group of `PAIR_GROUPS` from the step's points."""
-    centres, block_centres = points
-    dtype = centres.dtype
-    jac_centres, jac_blocks = (None, None) if jacobians is None else jacobians
-    at = lambda jac, index: None if jac is None else jac[index]  # noqa: E731
-
-    def spheres(c_a, jac_a, r_a, c_b, jac_b, r_b):
-        jac = None if jac_a is None else sphere_clearance_jacobian(c_a, jac_a, c_b, jac_b)
-        return sphere_clearance(c_a, r_a, c_b, r_b), jac
-
-    def plane(c, jac, r):
-        return plane_clearance(c, r, table), at(jac, (..., 2, slice(None)))
-
-    radii = robot.sphere_radius.astype(dtype)
-    block_radii = arrays.block_sphere_radius.astype(dtype)
+    r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
+    radii = robot.sphere_radius.astype(q.dtype)
+    r_b, p_b = block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
+    block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
+    block_radii = arrays.block_sphere_radius.astype(q.dtype)
     valid = arrays.block_sphere_valid
     moves = arrays.sphere_moves
     block_moving = arrays.block_env_active[step]
-    obs_c, obs_r = arrays.obstacles[:, :3].astype(dtype), arrays.obstacles[:, 3].astype(dtype)
-    table = arrays.table_height.astype(dtype)
-    s = (slice(None),)
-    groups = []
+    obs_c, obs_r = arrays.obstacles[:, :3].astype(q.dtype), arrays.obstacles[:, 3].astype(q.dtype)
+    table = arrays.table_height.astype(q.dtype)
+    pairs = []
     # robot - obstacles, robot - table
-    ro = spheres(centres[:, None], at(jac_centres, s + (None,)), radii[:, None], obs_c[None], None, obs_r[None])
-    groups.append((ro, jnp.broadcast_to(moves[:, None], (radii.shape[0], obs_r.shape[0]))))
-    groups.append((plane(centres, jac_centres, radii), arrays.robot_table_active[step] & arrays.has_table))
+    pairs.append(
+        (
+            sphere_clearance(centres[:, None], radii[:, None], obs_c[None], obs_r[None]),
+            jnp.broadcast_to(moves[:, None], (radii.shape[0], obs_r.shape[0])),
+        )
+    )
+    pairs.append((plane_clearance(centres, radii, table), arrays.robot_table_active[step] & arrays.has_table))
     # robot - blocks (the holding gripper excluded around its contact)
-    rb = spheres(
-        centres[:, None, None],
-        at(jac_centres, s + (None, None)),
-        radii[:, None, None],
-        block_centres[None],
-        at(jac_blocks, (None,)),
-        block_radii[None],
-    )
-    groups.append((rb, arrays.robot_block_active[step][:, :, None] & valid[None]))
+    rb = sphere_clearance(centres[:, None, None], radii[:, None, None], block_centres[None], block_radii[None])
+    pairs.append((rb, arrays.robot_block_active[step][:, :, None] & valid[None]))
     # carried blocks - obstacles, table, other blocks
-    bo = spheres(
-        block_centres[:, :, None],
-        at(jac_blocks, s * 2 + (None,)),
-        block_radii[:, :, None],
-        obs_c[None, None],
-        None,
-        obs_r[None, None],
-    )
-    groups.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo[0], bool)))
-    groups.append((plane(block_centres, jac_blocks, block_radii), block_moving[:, None] & valid & arrays.has_table))
-    bb = spheres(
+    bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
+    pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
+    pairs.append((plane_clearance(block_centres, block_radii, table), block_moving[:, None] & valid & arrays.has_table))
+    bb = sphere_clearance(
         block_centres[:, :, None, None],
-        at(jac_blocks, s * 2 + (None, None)),
         block_radii[:, :, None, None],
         block_centres[None, None],
-        at(jac_blocks, (None, None)),
         block_radii[None, None],
     )
     bb_active = arrays.block_block_active[step][:, None, :, None] & valid[:, :, None, None] & valid[None, None]
-    groups.append((bb, bb_active))
+    pairs.append((bb, bb_active))
     # robot self-collision (includes arm - arm)
     i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
-    self_pairs = spheres(centres[i], at(jac_centres, i), radii[i], centres[j], at(jac_centres, j), radii[j])
-    groups.append((self_pairs, jnp.ones(i.shape, bool)))
-    return [(clearance, active, jac) for (clearance, jac), active in groups]
+    pairs.append((sphere_clearance(centres[i], radii[i], centres[j], radii[j]), jnp.ones(i.shape, bool)))
+    return pairs
 
 
 def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None) -> jax.Array:
@@ -211,21 +161,6 @@ def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sph
         residual = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
         out.append(jnp.where(active, residual, 0.0).ravel())
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
-
-
-def step_collision_gauss_newton(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights):
-    """J^T J `(dof, dof)` and J^T r `(dof,)` of `step_residuals` (no sphere mask) at one step, r its residuals."""
-    jtj = jnp.zeros((q.shape[0],) * 2, q.dtype)
-    jtr = jnp.zeros(q.shape, q.dtype)
-    scale = jnp.sqrt(w.collision)
-    residual_of = lambda c: penetration_residual(c, w.collision_margin, w.collision_smoothing)  # noqa: E731
-    for clearance, active, jac in step_clearance_jacobians(robot, arrays, q, step, grasps, h_rot, h_pos):
-        # Elementwise, so a tangent of ones gives each residual's slope.
-        residual, slope = jax.jvp(residual_of, (clearance,), (jnp.ones_like(clearance),))
-        residual = scale * jnp.where(active, residual, 0.0).ravel()
-        rows = ((scale * jnp.where(active, slope, 0.0))[..., None] * jac).reshape(-1, q.shape[0])
-        jtj, jtr = jtj + rows.T @ rows, jtr + rows.T @ residual
-    return jtj, jtr
 
 
 PAIR_GROUPS = ("robot_obstacle", "robot_table", "robot_block", "block_obstacle", "block_table", "block_block", "self")
