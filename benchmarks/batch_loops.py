@@ -12,6 +12,7 @@ each K, to size a batch before a device is at hand.
     python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --system-shares 0.125 \
         --lower-shares 1 0.5
     python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --gather-widths 1 2 3
+    python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --motion-hessians gauss_newton exact
 """
 
 from __future__ import annotations
@@ -72,6 +73,13 @@ def main() -> None:
         help="top level's step sizes per round, one batch of each (default: the device's)",
     )
     parser.add_argument(
+        "--motion-hessians",
+        nargs="+",
+        choices=("exact", "gauss_newton"),
+        default=[None],
+        help="the motion level's Newton blocks, one batch of each (default: the scene's)",
+    )
+    parser.add_argument(
         "--repeats", type=int, default=3, help="timed solves per batch (the median is reported); 0: compile only"
     )
     parser.add_argument(
@@ -103,17 +111,19 @@ def main() -> None:
         scene = with_steps(scene, args.steps)
     # The quorum through the scene's solver table, which the bench's own options read.
     scene = dataclasses.replace(scene, solver={**scene.solver, "system_quorum": args.system_quorum})
-    # A variant is (loop, line-search trials, system share, lower share, gather widths); each is one problem,
-    # compiled for each of its K. The shares and widths are the flat loop's.
+    # A variant is (loop, line-search trials, motion Hessian, system share, lower share, gather widths); each is
+    # one problem, compiled for each of its K. The shares and widths are the flat loop's.
     shares = list(itertools.product(args.system_shares, args.lower_shares, args.gather_widths))
     variants = [
-        (loop, trials, *(share if loop == "flat" else (None, None, None)))
-        for loop, trials, share in itertools.product(args.loops, args.line_search_trials, shares)
+        (loop, trials, hessian, *(share if loop == "flat" else (None, None, None)))
+        for loop, trials, hessian, share in itertools.product(
+            args.loops, args.line_search_trials, args.motion_hessians, shares
+        )
     ]
     variants = list(dict.fromkeys(variants))
     problems = {}
     for variant in variants:
-        loop, trials, system_share, lower_share, widths = variant
+        loop, trials, hessian, system_share, lower_share, widths = variant
         solver = dict(scene.solver)
         for name, share in (("system_share", system_share), ("lower_share", lower_share), ("gather_widths", widths)):
             if share is not None:
@@ -125,6 +135,7 @@ def main() -> None:
                 max_iterations=args.max_iterations,
                 line_search_trials=trials,
                 motion_solver=args.motion_solver,
+                motion_hessian=hessian,
                 batch_loop=loop,
             ),
         )
@@ -224,8 +235,9 @@ def main() -> None:
 
 
 def _label(variant) -> str:
-    loop, trials, system_share, lower_share, widths = variant
+    loop, trials, hessian, system_share, lower_share, widths = variant
     label = loop + ("" if trials is None else f" trials={trials}")
+    label += "" if hessian is None else f" motion_hessian={hessian}"
     label += "" if system_share is None else f" system_share={system_share:g}"
     label += "" if lower_share is None else f" lower_share={lower_share:g}"
     return label + ("" if widths is None else f" gather_widths={widths}")
