@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..objectives import (
     joint_limit_residuals,
@@ -135,13 +136,20 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
     bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
     pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
     pairs.append((plane_clearance(block_centres, block_radii, table), block_moving[:, None] & valid & arrays.has_table))
+    # Only pairs of two blocks b < b' (`block_block_active` is upper triangular): the other half, and a block
+    # against itself, would be clearances that no mask ever lets count.
+    first, second = np.triu_indices(block_centres.shape[0], 1)
     bb = sphere_clearance(
-        block_centres[:, :, None, None],
-        block_radii[:, :, None, None],
-        block_centres[None, None],
-        block_radii[None, None],
+        block_centres[first][:, :, None],
+        block_radii[first][:, :, None],
+        block_centres[second][:, None],
+        block_radii[second][:, None],
     )
-    bb_active = arrays.block_block_active[step][:, None, :, None] & valid[:, :, None, None] & valid[None, None]
+    bb_active = (
+        arrays.block_block_active[step][first, second][:, None, None]
+        & valid[first][:, :, None]
+        & valid[second][:, None]
+    )
     pairs.append((bb, bb_active))
     # robot self-collision (includes arm - arm)
     i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
