@@ -99,6 +99,32 @@ def _penalty(problem, group, margin, smoothing):
     return jax.jit(f, static_argnums=2)
 
 
+def test_block_pairs_are_each_pair_once_and_count_as_all_pairs_did(handover):
+    """The block-block group holds each pair b < b' once: the layout's mask is strictly upper triangular (so the
+    other half could never count), and at a wide margin its penalty is that of every (b, b') entry under the mask."""
+    problem = handover
+    arrays, layout, robot = problem.arrays, problem.layout, problem.robot
+    mask = np.asarray(arrays.block_block_active)
+    assert mask.any() and not np.tril(mask).any()
+    grasps, h_rot, h_pos = terms.split_top(layout, arrays, problem.x_top_init)
+    valid, radii = arrays.block_sphere_valid, arrays.block_sphere_radius
+    margin = 0.5  # every sphere pair of the two blocks inside it
+    rng = np.random.default_rng(3)
+    for step in np.flatnonzero(mask.any(axis=(1, 2))):
+        q = random_q(problem, rng)
+        clearance, active = _clearance_group(problem, 5, q, int(step), problem.x_top_init)
+        r_tcp, p_tcp, _ = tcp_and_spheres(robot, q)
+        r_b, p_b = terms.block_poses(arrays, int(step), grasps, h_rot, h_pos, r_tcp, p_tcp)
+        centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local)
+        every = jnp.linalg.norm(centres[:, :, None, None] - centres[None, None], axis=-1)
+        every = every - radii[:, :, None, None] - radii[None, None]
+        every_active = mask[step][:, None, :, None] & valid[:, :, None, None] & valid[None, None]
+        assert int(active.sum()) == int(every_active.sum()) > 0
+        np.testing.assert_allclose(
+            penetration_penalty(clearance, margin, active), penetration_penalty(every, margin, every_active), rtol=1e-12
+        )
+
+
 def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
     """A configuration where some pairs of the group lie inside the margin, but none right at a kink."""
     robot = problem.robot
