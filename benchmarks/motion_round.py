@@ -5,7 +5,10 @@ Gauss-Newton blocks (jacfwd through each step's limit and collision residuals), 
 factor, two triangular solves and the line search's objectives. Each piece is jitted on its own, vmapped over L
 random trajectories of the scene (joint values uniform in [-2, 2] rad: many pairs inside the margin), and timed
 `--repeats` times (the median is reported). For scale: the step residuals alone (one pass through the pairs) and the
-Jacobians of the moving points (sphere centres, TCPs) that any Jacobian of the pairs starts from.
+Jacobians of the moving points (sphere centres, TCPs) that any Jacobian of the pairs starts from; and, as a
+candidate for the two triangular solves, `band_scan_solves`: the factor's band blocks with their diagonal blocks
+inverted, then two unrolled scans of matrix-vector products (not in the library; on the H100 it took 0.5 to 0.6 ms
+against 0.9 ms at 64 to 512 lanes, benchmarks/RESULTS.md, session 33).
 
     python3 benchmarks/motion_round.py --platform gpu --dtype float32 --lanes 64 512 1024
     .venv/bin/python benchmarks/motion_round.py --platform cpu --dtype float64 --lanes 1 8
@@ -67,6 +70,36 @@ def main() -> None:
     def dense(x):
         return banded_to_dense(levels.motion_newton_terms(x, uppers, params, False)[1])
 
+    n_steps, dof = arrays.pinned.shape
+
+    def band_scan_solves(factor):
+        blocks = factor.reshape(n_steps, dof, n_steps, dof)
+        band = [jnp.moveaxis(jnp.diagonal(blocks, -k, 0, 2), -1, 0) for k in range(3)]  # L[i + k, i]
+        eye = jnp.broadcast_to(jnp.eye(dof, dtype=factor.dtype), band[0].shape)
+        inverse = jax.lax.linalg.triangular_solve(band[0], eye, left_side=True, lower=True)
+        zero = jnp.zeros((dof,), factor.dtype)
+        below1 = jnp.concatenate([jnp.zeros((1, dof, dof), factor.dtype), band[1]])  # L[i, i - 1]
+        below2 = jnp.concatenate([jnp.zeros((2, dof, dof), factor.dtype), band[2]])  # L[i, i - 2]
+
+        def forward(carry, row):
+            y1, y2 = carry
+            inv, l1, l2, b = row
+            y = inv @ (b - l1 @ y1 - l2 @ y2)
+            return (y, y1), y
+
+        rhs = jnp.ones((n_steps, dof), factor.dtype)
+        _, y = jax.lax.scan(forward, (zero, zero), (inverse, below1, below2, rhs), unroll=True)
+        above1 = jnp.concatenate([band[1], jnp.zeros((1, dof, dof), factor.dtype)])  # L[i + 1, i]
+        above2 = jnp.concatenate([band[2], jnp.zeros((2, dof, dof), factor.dtype)])  # L[i + 2, i]
+
+        def backward(carry, row):
+            x1, x2 = carry
+            inv, l1, l2, y_i = row
+            x = inv.T @ (y_i - l1.T @ x1 - l2.T @ x2)
+            return (x, x1), x
+
+        return jax.lax.scan(backward, (zero, zero), (inverse, above1, above2, y), reverse=True, unroll=True)[1]
+
     pieces = {
         "newton_terms": lambda x: levels.motion_newton_terms(x, uppers, params, False),
         "exact_blocks": lambda x: levels.motion_newton_terms(x, uppers, params, True),
@@ -80,6 +113,7 @@ def main() -> None:
         "triangular_solves": lambda f: linalg.solve_triangular(
             f, linalg.solve_triangular(f, jnp.ones((size, 1), f.dtype), lower=True), lower=True, transpose=True
         ),
+        "band_scan_solves": band_scan_solves,
     }
     device = jax.devices()[0]
     rows = []
@@ -91,7 +125,12 @@ def main() -> None:
         # Damped as the motion level's Newton does, so that every factor is finite.
         matrix = matrix + jnp.eye(size, dtype=matrix.dtype) * 1e-3 * jnp.max(jnp.abs(matrix))
         factor = jax.jit(jax.vmap(linalg.cholesky))(matrix)
-        inputs = dict.fromkeys(pieces, x) | {"dense_assembly": blocks, "cholesky": matrix, "triangular_solves": factor}
+        inputs = dict.fromkeys(pieces, x) | {"dense_assembly": blocks, "cholesky": matrix}
+        inputs |= {"triangular_solves": factor, "band_scan_solves": factor}
+        by_band = jax.jit(jax.vmap(band_scan_solves))(factor).reshape(lanes, -1)
+        by_triangles = jax.jit(jax.vmap(matrix_pieces["triangular_solves"]))(factor).reshape(lanes, -1)
+        mismatch = float(jnp.max(jnp.abs(by_band - by_triangles)) / jnp.max(jnp.abs(by_triangles)))
+        print(f"L={lanes:5d} band_scan_solves against triangular_solves: relative difference {mismatch:.1e}")
         for name, piece in (pieces | matrix_pieces).items():
             fn = jax.jit(jax.vmap(piece))
             start = time.perf_counter()
