@@ -89,7 +89,7 @@ class ProblemArrays:
     robot_block_active: jax.Array  # (T, S, B) bool
     robot_table_active: jax.Array  # (T, S) bool: moving spheres, the gripper excluded near its contacts
     block_env_active: jax.Array  # (T, B) bool: carried blocks vs table and obstacles, off near contacts
-    block_block_active: jax.Array  # (T, B, B) bool (upper triangle)
+    block_block_active: jax.Array  # (T, B, B) bool, strictly upper triangular: terms reads only b < b'
     sphere_moves: jax.Array  # (S,) bool: sphere depends on some joint
     sphere_arm: jax.Array  # (S,) int: arm whose chain carries the sphere, -1 for fixed ones
     obstacles: jax.Array  # (O, 4) [cx, cy, cz, r]
