@@ -56,8 +56,8 @@ def main() -> None:
     x_pose = home_pose(problem.layout, arrays)
     uppers = (x_pose, problem.x_top_init)
     grasps, h_rot, h_pos = terms.split_top(problem.layout, arrays, problem.x_top_init)
-    steps = jnp.arange(arrays.pinned.shape[0])
-    size = arrays.pinned.size
+    n_steps, dof = arrays.pinned.shape
+    steps = jnp.arange(n_steps)
 
     def residuals(x):
         q = terms.trajectory(arrays, x, x_pose)
@@ -66,11 +66,6 @@ def main() -> None:
     def points_jacobian(x):
         q = terms.trajectory(arrays, x, x_pose)
         return jax.vmap(jax.jacfwd(lambda q_i: tcp_and_spheres(problem.robot, q_i)))(q)
-
-    def dense(x):
-        return banded_to_dense(levels.motion_newton_terms(x, uppers, params, False)[1])
-
-    n_steps, dof = arrays.pinned.shape
 
     def band_scan_solves(factor):
         blocks = factor.reshape(n_steps, dof, n_steps, dof)
@@ -108,46 +103,44 @@ def main() -> None:
         "points_jacobian": points_jacobian,
     }
     matrix_pieces = {  # on the dense matrix of the Gauss-Newton blocks, computed beforehand
-        "dense_assembly": lambda b: banded_to_dense(b),
-        "cholesky": lambda m: linalg.cholesky(m),
+        "dense_assembly": banded_to_dense,
+        "cholesky": linalg.cholesky,
         "triangular_solves": lambda f: linalg.solve_triangular(
-            f, linalg.solve_triangular(f, jnp.ones((size, 1), f.dtype), lower=True), lower=True, transpose=True
+            f, linalg.solve_triangular(f, jnp.ones((f.shape[0], 1), f.dtype), lower=True), lower=True, transpose=True
         ),
         "band_scan_solves": band_scan_solves,
     }
+    timed = {name: jax.jit(jax.vmap(piece)) for name, piece in (pieces | matrix_pieces).items()}
     device = jax.devices()[0]
     rows = []
     rng = np.random.default_rng(args.seed)
     for lanes in args.lanes:
         x = jnp.asarray(rng.uniform(-2.0, 2.0, (lanes, *arrays.pinned.shape)), arrays.q_home.dtype)
-        blocks = jax.jit(jax.vmap(lambda v: levels.motion_newton_terms(v, uppers, params, False)[1]))(x)
-        matrix = jax.jit(jax.vmap(dense))(x)
-        # Damped as the motion level's Newton does, so that every factor is finite.
-        matrix = matrix + jnp.eye(size, dtype=matrix.dtype) * 1e-3 * jnp.max(jnp.abs(matrix))
-        factor = jax.jit(jax.vmap(linalg.cholesky))(matrix)
+        blocks = timed["newton_terms"](x)[1]
+        matrix = timed["dense_assembly"](blocks)
+        # Damped far more than the motion level's Newton (1e-9), so that every random trajectory's factor is finite.
+        matrix = matrix + jnp.eye(matrix.shape[-1], dtype=matrix.dtype) * 1e-3 * jnp.max(jnp.abs(matrix))
+        factor = timed["cholesky"](matrix)
         inputs = dict.fromkeys(pieces, x) | {"dense_assembly": blocks, "cholesky": matrix}
         inputs |= {"triangular_solves": factor, "band_scan_solves": factor}
-        by_band = jax.jit(jax.vmap(band_scan_solves))(factor).reshape(lanes, -1)
-        by_triangles = jax.jit(jax.vmap(matrix_pieces["triangular_solves"]))(factor).reshape(lanes, -1)
-        mismatch = float(jnp.max(jnp.abs(by_band - by_triangles)) / jnp.max(jnp.abs(by_triangles)))
-        print(f"L={lanes:5d} band_scan_solves against triangular_solves: relative difference {mismatch:.1e}")
-        for name, piece in (pieces | matrix_pieces).items():
-            fn = jax.jit(jax.vmap(piece))
-            start = time.perf_counter()
-            jax.block_until_ready(fn(inputs[name]))
-            compile_s = time.perf_counter() - start
+        for name, fn in timed.items():
+            jax.block_until_ready(fn(inputs[name]))  # compiles, where the inputs above did not already
             times = []
             for _ in range(args.repeats):
                 start = time.perf_counter()
                 jax.block_until_ready(fn(inputs[name]))
                 times.append(time.perf_counter() - start)
             ms = 1e3 * statistics.median(times)
-            row = dict(piece=name, lanes=lanes, ms=ms, us_per_lane=1e3 * ms / lanes, compile_s=compile_s)
+            row = dict(piece=name, lanes=lanes, ms=ms, us_per_lane=1e3 * ms / lanes)
             rows.append(row)
             print(f"L={lanes:5d} {name:18s} {ms:9.3f} ms  {row['us_per_lane']:9.1f} us/lane", flush=True)
+        by_band = timed["band_scan_solves"](factor).reshape(lanes, -1)
+        by_triangles = timed["triangular_solves"](factor).reshape(lanes, -1)
+        mismatch = float(jnp.max(jnp.abs(by_band - by_triangles)) / jnp.max(jnp.abs(by_triangles)))
+        print(f"L={lanes:5d} band_scan_solves against triangular_solves: relative difference {mismatch:.1e}")
     header = dict(
         scene=args.scene,
-        steps=int(arrays.pinned.shape[0] - 1),
+        steps=n_steps - 1,
         dtype=args.dtype,
         device=device.device_kind,
         platform=device.platform,
