@@ -1,6 +1,6 @@
-"""Dual-arm terms on the YuMi: carried blocks ride on the TCP, and the arm-arm and carried-block collision
-terms have the gradients finite differences give. These evaluate single time steps (no solve), so they
-compile in seconds."""
+"""Dual-arm terms on the YuMi: carried blocks ride on the TCP, the collision groups hold the pairs that can count,
+and the arm-arm and carried-block collision terms have the gradients finite differences give. These evaluate
+single time steps (no solve), so they compile in seconds."""
 
 import dataclasses
 
@@ -88,7 +88,7 @@ def test_carried_block_follows_the_tcp_exactly(handover):
 
 def _clearance_group(problem, group, q, step, x_top):
     grasps, h_rot, h_pos = terms.split_top(problem.layout, problem.arrays, x_top)
-    return terms.step_clearances(problem.robot, problem.arrays, q, step, grasps, h_rot, h_pos)[group]
+    return terms.step_clearances(problem.robot, problem.layout, problem.arrays, q, step, grasps, h_rot, h_pos)[group]
 
 
 def _penalty(problem, group, margin, smoothing):
@@ -123,6 +123,54 @@ def test_block_pairs_are_each_pair_once_and_count_as_all_pairs_did(handover):
         np.testing.assert_allclose(
             penetration_penalty(clearance, margin, active), penetration_penalty(every, margin, every_active), rtol=1e-12
         )
+
+
+@pytest.fixture(scope="module")
+def held_throughout(handover):
+    """The right arm holds b1 from the first step to the last: its gripper never counts against b1."""
+    scene = handover.scene
+    (task,) = scene.tasks
+    return PlanningProblem(dataclasses.replace(scene, tasks=(dataclasses.replace(task, handovers=()),)))
+
+
+def test_robot_groups_hold_only_pairs_some_step_lets_count_and_count_as_all_pairs_did(held_throughout):
+    """The robot-obstacle, robot-table and robot-block groups leave out the spheres and pairs that no step's mask
+    lets count (fixed spheres, the gripper against the block it holds throughout), and at a wide margin each
+    group's penalty is that of every sphere under the full masks."""
+    problem = held_throughout
+    arrays, layout, robot = problem.arrays, problem.layout, problem.robot
+    block_mask, table_mask = np.asarray(arrays.robot_block_active), np.asarray(arrays.robot_table_active)
+    moves = np.asarray(arrays.sphere_moves)
+    assert layout.robot_block_pairs == tuple(map(tuple, np.argwhere(block_mask.any(axis=0)).tolist()))
+    assert layout.table_spheres == tuple(np.flatnonzero(table_mask.any(axis=0)).tolist())
+    assert layout.obstacle_spheres == tuple(np.flatnonzero(moves).tolist())
+    right_gripper = robot.spheres_of_bodies(robot.arms[0].gripper_bodies)
+    assert not block_mask[:, right_gripper, 0].any() and len(layout.robot_block_pairs) < block_mask[0].size
+    grasps, h_rot, h_pos = terms.split_top(layout, arrays, problem.x_top_init)
+    valid, block_radii = arrays.block_sphere_valid, arrays.block_sphere_radius
+    obstacles, radii = arrays.obstacles, robot.sphere_radius
+    margin = 2.0  # every pair inside it
+    rng = np.random.default_rng(4)
+    for step in (0, STEPS // 2, STEPS):
+        q = random_q(problem, rng)
+        r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
+        r_b, p_b = terms.block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
+        block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local)
+        to_obstacles = jnp.linalg.norm(centres[:, None] - obstacles[None, :, :3], axis=-1)
+        to_blocks = jnp.linalg.norm(centres[:, None, None] - block_centres[None], axis=-1)
+        every = {
+            0: (to_obstacles - radii[:, None] - obstacles[None, :, 3], moves[:, None] & np.ones(len(obstacles), bool)),
+            1: (centres[:, 2] - radii - arrays.table_height, table_mask[step]),
+            2: (to_blocks - radii[:, None, None] - block_radii[None], block_mask[step][:, :, None] & valid[None]),
+        }
+        for group, (every_clearance, every_active) in every.items():
+            clearance, active = _clearance_group(problem, group, q, step, problem.x_top_init)
+            assert int(active.sum()) == int(every_active.sum()) > 0
+            np.testing.assert_allclose(
+                penetration_penalty(clearance, margin, active),
+                penetration_penalty(every_clearance, margin, every_active),
+                rtol=1e-12,
+            )
 
 
 def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):

@@ -43,6 +43,12 @@ class Layout:
     grasp_owner: tuple[tuple[int, int], ...]  # per grasp variable: (task, arm)
     num_handovers: int
     num_blocks: int
+    # Robot spheres and (sphere, block) pairs whose clearance some step's mask lets count: the others (fixed
+    # spheres against obstacles, a gripper against the block it holds throughout) would be residuals that are
+    # always zero, yet cost a row in every Jacobian.
+    obstacle_spheres: tuple[int, ...]
+    table_spheres: tuple[int, ...]
+    robot_block_pairs: tuple[tuple[int, int], ...]
 
     @property
     def num_grasps(self) -> int:
@@ -264,6 +270,9 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
         grasp_owner=tuple(grasp_owner),
         num_handovers=len(handover_pos),
         num_blocks=num_blocks,
+        obstacle_spheres=tuple(np.flatnonzero(sphere_arm >= 0).tolist()),
+        table_spheres=tuple(np.flatnonzero(robot_table_active.any(axis=0)).tolist()),
+        robot_block_pairs=tuple(map(tuple, np.argwhere(robot_block_active.any(axis=0)).tolist())),
     )
     obstacles = scene.obstacle_spheres()
     arrays = ProblemArrays(

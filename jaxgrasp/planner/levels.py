@@ -44,7 +44,7 @@ class PlannerLevels:
         arrays, w = params
         grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
         limit = jnp.sqrt(w.limits) * terms.limit_residuals(arrays, q_i, w)
-        collision = terms.step_residuals(self.robot, arrays, q_i, step, grasps, h_rot, h_pos, w)
+        collision = terms.step_residuals(self.robot, self.layout, arrays, q_i, step, grasps, h_rot, h_pos, w)
         return jnp.concatenate([limit, collision])
 
     def motion_step_terms(self, q_i, step, x_top, params):
@@ -54,9 +54,9 @@ class PlannerLevels:
         arrays, w = params
         steps = jnp.arange(q.shape[0])
         grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
-        collision = jax.vmap(lambda qi, s: terms.step_collision(self.robot, arrays, qi, s, grasps, h_rot, h_pos, w))(
-            q, steps
-        )
+        collision = jax.vmap(
+            lambda qi, s: terms.step_collision(self.robot, self.layout, arrays, qi, s, grasps, h_rot, h_pos, w)
+        )(q, steps)
         return dict(
             smooth=w.smooth * smoothness(q),
             slow=w.slow * slowness(q, arrays.velocity_weights.astype(q.dtype)),
@@ -146,14 +146,14 @@ class PlannerLevels:
     def keyframe_collisions(self, x_pose, x_top, params) -> jax.Array:
         """Collision term of each keyframe: its arm's spheres against the scene, shape (keyframes,)."""
         arrays, w = params
-        layout = self.layout
+        robot, layout = self.robot, self.layout
         q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
         grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
         arms = jnp.asarray([k.arm for k in layout.keyframes])
         steps = jnp.asarray([k.step for k in layout.keyframes])
         sphere_masks = arrays.sphere_arm[None, :] == arms[:, None]
         return jax.vmap(
-            lambda q, s, m: terms.step_collision(self.robot, arrays, q, s, grasps, h_rot, h_pos, w, sphere_mask=m)
+            lambda q, s, m: terms.step_collision(robot, layout, arrays, q, s, grasps, h_rot, h_pos, w, sphere_mask=m)
         )(q_kf, steps, sphere_masks)
 
     def pose_objective(self, x_pose, lowers, uppers, params):

@@ -217,25 +217,23 @@ def diagnostics(
     x_motion: jax.Array,
 ) -> Diagnostics:
     """Costs, IK residuals at the keyframes and clearance per step of a point (x_top, x_pose, x_motion)."""
-    layout = levels.layout
+    layout, robot = levels.layout, levels.robot
     q = terms.trajectory(arrays, x_motion, x_pose)
     costs = levels.grasp_terms(x_top, x_motion, x_pose, (arrays, weights))
     q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
     r_t, p_t = terms.keyframe_targets(layout, arrays, x_top)
-    r_tcp, p_tcp, _ = jax.vmap(lambda qk: tcp_and_spheres(levels.robot, qk))(q_kf)
+    r_tcp, p_tcp, _ = jax.vmap(lambda qk: tcp_and_spheres(robot, qk))(q_kf)
     arms = jnp.asarray([k.arm for k in layout.keyframes])
     idx = jnp.arange(len(layout.keyframes))
     pos_err = jnp.linalg.norm(p_tcp[idx, arms] - p_t, axis=-1)
     ang_err = rotation_angle(r_tcp[idx, arms], r_t)
     grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
-    clearance = jax.vmap(lambda qi, s: terms.min_clearance(levels.robot, arrays, qi, s, grasps, h_rot, h_pos))(
+    clearance = jax.vmap(lambda qi, s: terms.min_clearance(robot, layout, arrays, qi, s, grasps, h_rot, h_pos))(
         q, jnp.arange(q.shape[0])
     )
-    groups = jnp.sum(
-        jax.vmap(lambda qi, s: terms.step_collision_groups(levels.robot, arrays, qi, s, grasps, h_rot, h_pos, weights))(
-            q, jnp.arange(q.shape[0])
-        ),
-        axis=0,
+    step_groups = jax.vmap(
+        lambda qi, s: terms.step_collision_groups(robot, layout, arrays, qi, s, grasps, h_rot, h_pos, weights)
     )
+    groups = jnp.sum(step_groups(q, jnp.arange(q.shape[0])), axis=0)
     costs = {**costs, **{f"collision_{name}": groups[i] for i, name in enumerate(terms.PAIR_GROUPS)}}
     return Diagnostics(q, costs, pos_err, ang_err, clearance)

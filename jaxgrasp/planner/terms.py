@@ -108,30 +108,36 @@ def block_poses(arrays: ProblemArrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
     return sel(r_carried, r_hand, r_static, mode[:, None, None]), sel(p_carried, p_hand, p_static, mode[:, None])
 
 
-def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
-    """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs."""
+def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
+    """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs.
+
+    The robot groups hold only the spheres and pairs that `layout` says some step lets count.
+    """
     r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
     radii = robot.sphere_radius.astype(q.dtype)
     r_b, p_b = block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
     block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
     block_radii = arrays.block_sphere_radius.astype(q.dtype)
     valid = arrays.block_sphere_valid
-    moves = arrays.sphere_moves
     block_moving = arrays.block_env_active[step]
     obs_c, obs_r = arrays.obstacles[:, :3].astype(q.dtype), arrays.obstacles[:, 3].astype(q.dtype)
     table = arrays.table_height.astype(q.dtype)
     pairs = []
-    # robot - obstacles, robot - table
+    # robot - obstacles (moving spheres), robot - table
+    s_obs = np.asarray(layout.obstacle_spheres, np.int32)
     pairs.append(
         (
-            sphere_clearance(centres[:, None], radii[:, None], obs_c[None], obs_r[None]),
-            jnp.broadcast_to(moves[:, None], (radii.shape[0], obs_r.shape[0])),
+            sphere_clearance(centres[s_obs][:, None], radii[s_obs][:, None], obs_c[None], obs_r[None]),
+            jnp.ones((s_obs.shape[0], obs_r.shape[0]), bool),
         )
     )
-    pairs.append((plane_clearance(centres, radii, table), arrays.robot_table_active[step] & arrays.has_table))
+    s_tab = np.asarray(layout.table_spheres, np.int32)
+    table_active = arrays.robot_table_active[step][s_tab] & arrays.has_table
+    pairs.append((plane_clearance(centres[s_tab], radii[s_tab], table), table_active))
     # robot - blocks (the holding gripper excluded around its contact)
-    rb = sphere_clearance(centres[:, None, None], radii[:, None, None], block_centres[None], block_radii[None])
-    pairs.append((rb, arrays.robot_block_active[step][:, :, None] & valid[None]))
+    s_rb, b_rb = np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2).T
+    rb = sphere_clearance(centres[s_rb][:, None], radii[s_rb][:, None], block_centres[b_rb], block_radii[b_rb])
+    pairs.append((rb, arrays.robot_block_active[step][s_rb, b_rb][:, None] & valid[b_rb]))
     # carried blocks - obstacles, table, other blocks
     bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
     pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
@@ -157,15 +163,15 @@ def step_clearances(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot,
     return pairs
 
 
-def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None) -> jax.Array:
+def step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None) -> jax.Array:
     """Collision residuals r at one step, flattened: O_collision = sum r^2, r = sqrt(w) max(0, margin - d) unsmoothed.
 
     The least-squares form gives the Gauss-Newton Hessian 2 J^T J that the motion level's Newton uses.
     """
     out = []
-    for k, (clearance, active) in enumerate(step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)):
+    for k, (clearance, active) in enumerate(step_clearances(robot, layout, arrays, q, step, grasps, h_rot, h_pos)):
         if sphere_mask is not None:
-            active = active & _robot_mask(k, sphere_mask, robot, clearance.shape)
+            active = active & _robot_mask(k, sphere_mask, robot, layout, clearance.shape)
         residual = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
         out.append(jnp.where(active, residual, 0.0).ravel())
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
@@ -174,40 +180,42 @@ def step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sph
 PAIR_GROUPS = ("robot_obstacle", "robot_table", "robot_block", "block_obstacle", "block_table", "block_block", "self")
 
 
-def step_collision_groups(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights) -> jax.Array:
+def step_collision_groups(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights) -> jax.Array:
     """Collision cost per pair group `(len(PAIR_GROUPS),)` at one step (for diagnostics)."""
     return jnp.stack(
         [
             w.collision * penetration_penalty(c, w.collision_margin, a, w.collision_smoothing)
-            for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
+            for c, a in step_clearances(robot, layout, arrays, q, step, grasps, h_rot, h_pos)
         ]
     )
 
 
-def step_collision(robot, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
+def step_collision(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
     """O_collision at one step: sum of B-_margin(d) (objectives.collision) over the active sphere pairs."""
-    return jnp.sum(jnp.square(step_residuals(robot, arrays, q, step, grasps, h_rot, h_pos, w, sphere_mask)))
+    return jnp.sum(jnp.square(step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w, sphere_mask)))
 
 
-def _robot_mask(k, sphere_mask, robot, shape):
+def _robot_mask(k, sphere_mask, robot, layout: Layout, shape):
     """Restrict pair groups to the given robot spheres (mid level: one arm alone, no carried blocks)."""
-    if k in (0, 1):
-        return sphere_mask.reshape(sphere_mask.shape + (1,) * (len(shape) - 1))
+    if k == 0:
+        return sphere_mask[np.asarray(layout.obstacle_spheres, np.int32)][:, None]
+    if k == 1:
+        return sphere_mask[np.asarray(layout.table_spheres, np.int32)]
     if k == 2:
-        return sphere_mask[:, None, None]
+        return sphere_mask[np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2)[:, 0]][:, None]
     if k == 6:
         i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
         return sphere_mask[i] & sphere_mask[j]
     return jnp.zeros(shape, bool)  # carried-block groups: their holders are not known at this level
 
 
-def min_clearance(robot, arrays, q, step, grasps, h_rot, h_pos):
+def min_clearance(robot, layout, arrays, q, step, grasps, h_rot, h_pos):
     """Smallest active clearance (m) at one step (+inf if nothing is active)."""
     return jnp.min(
         jnp.stack(
             [
                 jnp.min(jnp.where(a, c, jnp.inf), initial=jnp.inf)
-                for c, a in step_clearances(robot, arrays, q, step, grasps, h_rot, h_pos)
+                for c, a in step_clearances(robot, layout, arrays, q, step, grasps, h_rot, h_pos)
             ]
         )
     )
