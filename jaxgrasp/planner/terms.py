@@ -108,6 +108,14 @@ def block_poses(arrays: ProblemArrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
     return sel(r_carried, r_hand, r_static, mode[:, None, None]), sel(p_carried, p_hand, p_static, mode[:, None])
 
 
+def _robot_group_index(layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Robot spheres of the robot-obstacle and robot-table groups' rows, and the robot-block group's (sphere,
+    block) rows: the static lists of those some step lets count."""
+    pairs = np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2)
+    obstacle, table = np.asarray(layout.obstacle_spheres, np.int32), np.asarray(layout.table_spheres, np.int32)
+    return obstacle, table, pairs[:, 0], pairs[:, 1]
+
+
 def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
     """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs.
 
@@ -122,20 +130,18 @@ def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step
     block_moving = arrays.block_env_active[step]
     obs_c, obs_r = arrays.obstacles[:, :3].astype(q.dtype), arrays.obstacles[:, 3].astype(q.dtype)
     table = arrays.table_height.astype(q.dtype)
+    s_obs, s_tab, s_rb, b_rb = _robot_group_index(layout)
     pairs = []
     # robot - obstacles (moving spheres), robot - table
-    s_obs = np.asarray(layout.obstacle_spheres, np.int32)
     pairs.append(
         (
             sphere_clearance(centres[s_obs][:, None], radii[s_obs][:, None], obs_c[None], obs_r[None]),
             jnp.ones((s_obs.shape[0], obs_r.shape[0]), bool),
         )
     )
-    s_tab = np.asarray(layout.table_spheres, np.int32)
     table_active = arrays.robot_table_active[step][s_tab] & arrays.has_table
     pairs.append((plane_clearance(centres[s_tab], radii[s_tab], table), table_active))
     # robot - blocks (the holding gripper excluded around its contact)
-    s_rb, b_rb = np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2).T
     rb = sphere_clearance(centres[s_rb][:, None], radii[s_rb][:, None], block_centres[b_rb], block_radii[b_rb])
     pairs.append((rb, arrays.robot_block_active[step][s_rb, b_rb][:, None] & valid[b_rb]))
     # carried blocks - obstacles, table, other blocks
@@ -197,12 +203,13 @@ def step_collision(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weig
 
 def _robot_mask(k, sphere_mask, robot, layout: Layout, shape):
     """Restrict pair groups to the given robot spheres (mid level: one arm alone, no carried blocks)."""
+    s_obs, s_tab, s_rb, _ = _robot_group_index(layout)
     if k == 0:
-        return sphere_mask[np.asarray(layout.obstacle_spheres, np.int32)][:, None]
+        return sphere_mask[s_obs][:, None]
     if k == 1:
-        return sphere_mask[np.asarray(layout.table_spheres, np.int32)]
+        return sphere_mask[s_tab]
     if k == 2:
-        return sphere_mask[np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2)[:, 0]][:, None]
+        return sphere_mask[s_rb][:, None]
     if k == 6:
         i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
         return sphere_mask[i] & sphere_mask[j]
