@@ -106,6 +106,7 @@ def test_block_pairs_are_each_pair_once_and_count_as_all_pairs_did(handover):
     arrays, layout, robot = problem.arrays, problem.layout, problem.robot
     mask = np.asarray(arrays.block_block_active)
     assert mask.any() and not np.tril(mask).any()
+    assert layout.block_pairs == tuple(map(tuple, np.argwhere(mask.any(axis=0)).tolist()))
     grasps, h_rot, h_pos = terms.split_top(layout, arrays, problem.x_top_init)
     valid, radii = arrays.block_sphere_valid, arrays.block_sphere_radius
     margin = 0.5  # every sphere pair of the two blocks inside it

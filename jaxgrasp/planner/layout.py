@@ -43,12 +43,13 @@ class Layout:
     grasp_owner: tuple[tuple[int, int], ...]  # per grasp variable: (task, arm)
     num_handovers: int
     num_blocks: int
-    # Robot spheres and (sphere, block) pairs whose clearance some step's mask lets count: the others (fixed
-    # spheres against obstacles, a gripper against the block it holds throughout) would be residuals that are
-    # always zero, yet cost a row in every Jacobian.
+    # Robot spheres, (sphere, block) and (block, block') pairs whose clearance some step's mask lets count: the
+    # others (fixed spheres against obstacles, a gripper against the block it holds throughout, b' <= b) would be
+    # residuals that are always zero, yet cost a row in every Jacobian.
     obstacle_spheres: tuple[int, ...]
     table_spheres: tuple[int, ...]
     robot_block_pairs: tuple[tuple[int, int], ...]
+    block_pairs: tuple[tuple[int, int], ...]
 
     @property
     def num_grasps(self) -> int:
@@ -95,7 +96,7 @@ class ProblemArrays:
     robot_block_active: jax.Array  # (T, S, B) bool
     robot_table_active: jax.Array  # (T, S) bool: moving spheres, the gripper excluded near its contacts
     block_env_active: jax.Array  # (T, B) bool: carried blocks vs table and obstacles, off near contacts
-    block_block_active: jax.Array  # (T, B, B) bool, strictly upper triangular: terms reads only b < b'
+    block_block_active: jax.Array  # (T, B, B) bool, strictly upper triangular
     sphere_moves: jax.Array  # (S,) bool: sphere depends on some joint
     sphere_arm: jax.Array  # (S,) int: arm whose chain carries the sphere, -1 for fixed ones
     obstacles: jax.Array  # (O, 4) [cx, cy, cz, r]
@@ -273,6 +274,7 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
         obstacle_spheres=tuple(np.flatnonzero(sphere_arm >= 0).tolist()),
         table_spheres=tuple(np.flatnonzero(robot_table_active.any(axis=0)).tolist()),
         robot_block_pairs=tuple(map(tuple, np.argwhere(robot_block_active.any(axis=0)).tolist())),
+        block_pairs=tuple(map(tuple, np.argwhere(block_block_active.any(axis=0)).tolist())),
     )
     obstacles = scene.obstacle_spheres()
     arrays = ProblemArrays(

@@ -108,18 +108,19 @@ def block_poses(arrays: ProblemArrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
     return sel(r_carried, r_hand, r_static, mode[:, None, None]), sel(p_carried, p_hand, p_static, mode[:, None])
 
 
-def _robot_group_index(layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Robot spheres of the robot-obstacle and robot-table groups' rows, and the robot-block group's (sphere,
-    block) rows: the static lists of those some step lets count."""
-    pairs = np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2)
+def _group_index(layout: Layout) -> tuple[np.ndarray, ...]:
+    """The static rows that some step lets count: robot spheres of the robot-obstacle and robot-table groups,
+    (sphere, block) rows of the robot-block group and (block, block') rows of the block-block group."""
+    robot_block = np.asarray(layout.robot_block_pairs, np.int32).reshape(-1, 2)
+    block_block = np.asarray(layout.block_pairs, np.int32).reshape(-1, 2)
     obstacle, table = np.asarray(layout.obstacle_spheres, np.int32), np.asarray(layout.table_spheres, np.int32)
-    return obstacle, table, pairs[:, 0], pairs[:, 1]
+    return obstacle, table, robot_block[:, 0], robot_block[:, 1], block_block[:, 0], block_block[:, 1]
 
 
 def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
     """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs.
 
-    The robot groups hold only the spheres and pairs that `layout` says some step lets count.
+    The robot and block-block groups hold only the spheres and pairs that `layout` says some step lets count.
     """
     r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
     radii = robot.sphere_radius.astype(q.dtype)
@@ -130,7 +131,7 @@ def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step
     block_moving = arrays.block_env_active[step]
     obs_c, obs_r = arrays.obstacles[:, :3].astype(q.dtype), arrays.obstacles[:, 3].astype(q.dtype)
     table = arrays.table_height.astype(q.dtype)
-    s_obs, s_tab, s_rb, b_rb = _robot_group_index(layout)
+    s_obs, s_tab, s_rb, b_rb, first, second = _group_index(layout)
     pairs = []
     # robot - obstacles (moving spheres), robot - table
     pairs.append(
@@ -148,9 +149,7 @@ def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step
     bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
     pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
     pairs.append((plane_clearance(block_centres, block_radii, table), block_moving[:, None] & valid & arrays.has_table))
-    # Only pairs of two blocks b < b' (`block_block_active` is upper triangular): the other half, and a block
-    # against itself, would be clearances that no mask ever lets count.
-    first, second = np.triu_indices(block_centres.shape[0], 1)
+    # Pairs of two blocks b < b' only (`block_block_active` is strictly upper triangular)
     bb = sphere_clearance(
         block_centres[first][:, :, None],
         block_radii[first][:, :, None],
@@ -203,7 +202,7 @@ def step_collision(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weig
 
 def _robot_mask(k, sphere_mask, robot, layout: Layout, shape):
     """Restrict pair groups to the given robot spheres (mid level: one arm alone, no carried blocks)."""
-    s_obs, s_tab, s_rb, _ = _robot_group_index(layout)
+    s_obs, s_tab, s_rb, *_ = _group_index(layout)
     if k == 0:
         return sphere_mask[s_obs][:, None]
     if k == 1:
