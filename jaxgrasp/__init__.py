@@ -9,6 +9,7 @@ from .baselines import fixed_grasp as fixed_grasp
 from .baselines import penalty_method as penalty_method
 from .baselines import sequential as sequential
 from .errors import JaxgraspError as JaxgraspError
+from .errors import JaxgraspWarning as JaxgraspWarning
 from .errors import PlanFileError as PlanFileError
 from .errors import RobotError as RobotError
 from .errors import SceneError as SceneError

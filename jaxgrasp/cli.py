@@ -6,9 +6,10 @@ import argparse
 import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
-from .errors import JaxgraspError
+from .errors import JaxgraspError, JaxgraspWarning
 
 
 def _info(args) -> int:
@@ -118,8 +119,6 @@ def _plan(args) -> int:
     if args.seed is not None:
         options = dataclasses.replace(options, seed=args.seed)
     _compilation_cache(jax, options.exact_hessian)
-    if options.exact_hessian:
-        _warn_memory_maps(jax)
     problem = PlanningProblem(scene, options)
     print(
         f"planning {scene.name}: {problem.layout.num_top} grasp variables, {problem.layout.pose_size} keyframe "
@@ -245,22 +244,6 @@ def _compilation_cache(jax, exact_hessian: bool = False) -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
-def _warn_memory_maps(jax, needed: int = 262144, setting: str = "/proc/sys/vm/max_map_count") -> None:
-    # XLA's CPU compiler maps one region per compiled kernel; the exact top-level Hessian's program has so many
-    # that Linux's default limit (65530 maps) ends the compile with "LLVM ERROR: Unable to allocate section
-    # memory" (benchmarks/RESULTS.md, dual-arm scenes). Say so before the minutes of compiling, not after.
-    try:
-        limit = int(Path(setting).read_text())
-    except (OSError, ValueError):
-        return
-    if jax.default_backend() == "cpu" and limit < needed:
-        print(
-            f"jaxgrasp: warning: exact_hessian = true compiles a large program and vm.max_map_count is {limit}; "
-            f"if XLA stops with 'Unable to allocate section memory', raise it: sudo sysctl vm.max_map_count={needed}",
-            file=sys.stderr,
-        )
-
-
 def _host_devices(jax, requested: int | None) -> None:
     """As many CPU devices as `requested`, by default one per core (unless XLA_FLAGS sets a count).
 
@@ -382,6 +365,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"jaxgrasp: error: {message}\n")
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    # Ours, about a setting the user can change, read as one line like the errors; any other keeps Python's form.
+    if issubclass(category, JaxgraspWarning):
+        print(f"jaxgrasp: warning: {message}", file=sys.stderr)
+    else:
+        (file or sys.stderr).write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="jaxgrasp", description="Simultaneous grasp and motion planning.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -485,7 +476,9 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(run=_bench)
     args = parser.parse_args(_screen_values_attached(sys.argv[1:] if argv is None else argv))
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.run(args)
     except JaxgraspError as err:
         print(f"jaxgrasp: error: {err}", file=sys.stderr)
         return 2

@@ -15,3 +15,7 @@ class SceneError(JaxgraspError):
 
 class PlanFileError(JaxgraspError):
     """A plan file that is not a plan.json of `jaxgrasp plan`, or not a plan of the scene it is used with."""
+
+
+class JaxgraspWarning(UserWarning):
+    """A setting of this machine that may stop a run later, and how to change it; the CLI prints its message."""

@@ -6,11 +6,13 @@
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
 
 import jaxgrasp.robots  # noqa: F401  (imported first: MuJoCo's import-time notes stay out of capsys)
+from jaxgrasp import JaxgraspWarning
 from jaxgrasp.cli import main
 
 SCENES = sorted((Path(__file__).resolve().parent.parent / "assets" / "scenes").glob("*.toml"))
@@ -154,17 +156,27 @@ def test_check_rejects_bad_solver_settings(capsys, tmp_path, solver, message):
 
 
 @pytest.mark.parametrize("limit, warned", [(65530, True), (262144, False)])
-def test_exact_hessian_warns_of_a_low_memory_map_limit(capsys, tmp_path, limit, warned):
-    import jax
-
-    from jaxgrasp.cli import _warn_memory_maps
+def test_exact_hessian_warns_of_a_low_memory_map_limit(tmp_path, limit, warned):
+    from jaxgrasp.planner.memory import warn_of_few_memory_maps
 
     setting = tmp_path / "max_map_count"
     setting.write_text(f"{limit}\n")
-    _warn_memory_maps(jax, setting=str(setting))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warn_of_few_memory_maps(str(setting))
+    messages = [str(w.message) for w in caught if issubclass(w.category, JaxgraspWarning)]
+    assert len(messages) == warned
+    assert all(f"vm.max_map_count is {limit}" in m and "sudo sysctl vm.max_map_count=262144" in m for m in messages)
+
+
+def test_the_cli_prints_our_warnings_as_one_line_and_others_as_python_does(capsys):
+    from jaxgrasp.cli import _show_warning
+
+    _show_warning(JaxgraspWarning("raise it"), JaxgraspWarning, "plan.py", 7)
+    _show_warning(DeprecationWarning("old"), DeprecationWarning, "other.py", 3)
     err = capsys.readouterr().err
-    assert (f"vm.max_map_count is {limit}" in err) == warned
-    assert ("sudo sysctl vm.max_map_count=262144" in err) == warned
+    assert err.splitlines()[0] == "jaxgrasp: warning: raise it"
+    assert "other.py:3: DeprecationWarning: old" in err
 
 
 def _saved_plan(tmp_path, **fields) -> Path:

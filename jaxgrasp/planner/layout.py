@@ -129,6 +129,17 @@ def _top_down_theta(block_quat) -> float:
     return float(np.arctan2(-r[2, 0], r[2, 1]))
 
 
+@jax.jit
+def _home_kinematics(robot: Robot, q_home: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The arms' TCP positions at home and the sphere heights' derivatives there, `d z / d q` `(S, dof)`.
+
+    Compiled once per robot: run op by op, these two took 0.13 s of every problem's build, a tenth of a
+    whole 32-step solve on a CPU.
+    """
+    _, tcp_p = tcp_poses(robot, q_home)
+    return tcp_p, jax.jacfwd(lambda q: sphere_centers(robot, q)[:, 2])(q_home)
+
+
 def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Layout, ProblemArrays]:
     """Analyse the scene's timeline into a `Layout` and its `ProblemArrays`."""
     n, T, dof = scene.steps, scene.steps + 1, robot.dof
@@ -140,7 +151,8 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     raw_keyframes, grasp_owner, grasp_init, grasp_half = [], [], [], []
     handover_pos, handover_rot = [], []
     holding = []  # (block, arm, grasp, first step, last step, first handover, last handover)
-    _, q_home_tcp_p = tcp_poses(robot, robot.qpos_home[np.array([i for a in robot.arms for i in a.qpos_indices])])
+    q_home = np.asarray(robot.qpos_home)[np.array([i for a in robot.arms for i in a.qpos_indices])]
+    q_home_tcp_p, dz_dq = (np.asarray(a) for a in _home_kinematics(robot, jnp.asarray(q_home)))
     for t, task in enumerate(scene.tasks):
         b = block_index[task.block]
         block = scene.blocks[b]
@@ -230,8 +242,6 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     robot_block_active = np.ones((T, robot.num_spheres, num_blocks), bool)
     # Spheres whose height no joint can change (the UR5 shoulder turns about the vertical) keep a constant
     # table clearance: a table term for them would be a constant cost, so they get none.
-    q_home = jnp.asarray(np.asarray(robot.qpos_home)[np.array([i for a in robot.arms for i in a.qpos_indices])])
-    dz_dq = np.asarray(jax.jacfwd(lambda q: sphere_centers(robot, q)[:, 2])(q_home))
     height_varies = np.abs(dz_dq).max(axis=1) > 1e-9
     robot_table_active = np.repeat(((sphere_arm >= 0) & height_varies)[None], T, 0)
     block_block_active = np.triu(np.ones((num_blocks, num_blocks), bool), 1)[None].repeat(T, 0)
@@ -278,7 +288,7 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
     )
     obstacles = scene.obstacle_spheres()
     arrays = ProblemArrays(
-        q_home=jnp.asarray(np.asarray(robot.qpos_home)[np.array([i for a in robot.arms for i in a.qpos_indices])]),
+        q_home=jnp.asarray(q_home),
         q_min=jnp.asarray(robot.q_min),
         q_max=jnp.asarray(robot.q_max),
         pinned=jnp.asarray(pinned),

@@ -9,11 +9,38 @@ such a batch ends in an allocator failure deep in the run; with it, one Jaxgrasp
 
 from __future__ import annotations
 
-from ..errors import JaxgraspError
+import warnings
+from pathlib import Path
+
+import jax
+
+from ..errors import JaxgraspError, JaxgraspWarning
 
 # Of the device's free memory, the share a batch may plan to use: buffer assignment is an estimate, and the
 # allocator fragments.
 USABLE_SHARE = 0.9
+# Memory maps the exact top-level Hessian's CPU programs need, with the other programs of a session beside them.
+MEMORY_MAPS_NEEDED = 262144
+
+
+def warn_of_few_memory_maps(setting: str = "/proc/sys/vm/max_map_count") -> None:
+    """Warn (`JaxgraspWarning`) where a CPU compile of the exact top-level Hessian may run out of memory maps.
+
+    XLA's CPU compiler maps one region per compiled kernel; the exact Hessian's program has so many that Linux's
+    default limit (65530 maps) ends the compile, or a later one in the same process, with "LLVM ERROR: Unable to
+    allocate section memory" (benchmarks/RESULTS.md, dual-arm scenes). Said before the minutes of compiling.
+    """
+    try:
+        limit = int(Path(setting).read_text())
+    except (OSError, ValueError):  # not Linux, or no such setting: nothing known to warn of
+        return
+    if jax.default_backend() == "cpu" and limit < MEMORY_MAPS_NEEDED:
+        warnings.warn(
+            f"exact_hessian = true compiles a large program and vm.max_map_count is {limit}; if XLA stops with "
+            f"'Unable to allocate section memory', raise it: sudo sysctl vm.max_map_count={MEMORY_MAPS_NEEDED}",
+            JaxgraspWarning,
+            stacklevel=3,
+        )
 
 
 def program_sizes(executable) -> dict[str, int]:

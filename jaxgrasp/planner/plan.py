@@ -30,7 +30,7 @@ from .inputs import (
 )
 from .layout import Layout, ProblemArrays, build_problem
 from .levels import PlannerLevels, tolerances
-from .memory import check_fits
+from .memory import check_fits, warn_of_few_memory_maps
 from .options import PlanOptions, Weights, solver_options
 from .precision import reachable_tolerances
 from .result import STATUS_NAMES, PlanResult, feasible
@@ -90,6 +90,8 @@ class PlanningProblem:
         # lower solve would run to its cap, ten times the work, and report not converged (docs/cli.md, "float32").
         weights = reachable_tolerances(options.weights, self.layout.num_steps, self.arrays.q_home.dtype)
         self.options = dataclasses.replace(options, weights=weights)
+        if options.exact_hessian:
+            warn_of_few_memory_maps()
         self.levels = _levels(self.robot, self.layout)
         # Weights are traced; only the caps and counts are static.
         self.static_options = dataclasses.replace(self.options, weights=Weights())
