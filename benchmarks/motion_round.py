@@ -5,7 +5,9 @@ Gauss-Newton blocks (jacfwd through each step's limit and collision residuals), 
 factor, two triangular solves and the line search's objectives. Each piece is jitted on its own, vmapped over L
 random trajectories of the scene (joint values uniform in [-2, 2] rad: many pairs inside the margin), and timed
 `--repeats` times (the median is reported). For scale: the step residuals alone (one pass through the pairs) and the
-Jacobians of the moving points (sphere centres, TCPs) that any Jacobian of the pairs starts from; and, as a
+Jacobians of the moving points (sphere centres, TCPs) that any Jacobian of the pairs starts from; `contact_terms`:
+the Gauss-Newton blocks and gradient from the rows of the pairs in contact only, gathered into `--contact-rows`
+slots (`planner.contacts`, without the fallback to every row: its cost does not depend on the contacts); and, as a
 candidate for the two triangular solves, `band_scan_solves`: the factor's band blocks with their diagonal blocks
 inverted, then two unrolled scans of matrix-vector products (not in the library; on the H100 it took 0.5 to 0.6 ms
 against 0.9 ms at 64 to 512 lanes, benchmarks/RESULTS.md, session 33).
@@ -31,6 +33,7 @@ def main() -> None:
     parser.add_argument("--platform", choices=("cpu", "gpu"), default=None)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--contact-rows", type=int, default=64, help="slots of the contact_terms piece")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
     args = parser.parse_args()
     import jax
@@ -46,6 +49,7 @@ def main() -> None:
     from jaxgrasp.multilevel import linalg
     from jaxgrasp.multilevel.banded import banded_to_dense
     from jaxgrasp.planner import terms
+    from jaxgrasp.planner.contacts import contact_gauss_newton
     from jaxgrasp.planner.solve import home_pose
     from jaxgrasp.robots.kinematics import tcp_and_spheres
 
@@ -97,6 +101,9 @@ def main() -> None:
 
     pieces = {
         "newton_terms": lambda x: levels.motion_newton_terms(x, uppers, params, False),
+        "contact_terms": lambda x: contact_gauss_newton(
+            problem.robot, problem.layout, terms.trajectory(arrays, x, x_pose), uppers[1], params, args.contact_rows
+        )[:2],
         "exact_blocks": lambda x: levels.motion_newton_terms(x, uppers, params, True),
         "objective": lambda x: levels.motion_objective(x, (), uppers, params),
         "residuals": residuals,
@@ -147,6 +154,7 @@ def main() -> None:
         jax=jax.__version__,
         residuals_per_step=int(jax.eval_shape(residuals, x[0]).shape[1]),
         repeats=args.repeats,
+        contact_rows=args.contact_rows,
     )
     print(json.dumps(header))
     if args.out:

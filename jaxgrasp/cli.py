@@ -295,6 +295,7 @@ def _bench(args) -> int:
         ("--line-search-trials", args.line_search_trials, 1, MAX_LINE_SEARCH_TRIALS),
         ("--host-devices", args.host_devices, 1, None),
         ("--gather-widths", args.gather_widths, 1, MAX_GATHER_WIDTHS),
+        ("--contact-rows", args.contact_rows, 0, MAX_ITERATIONS),
     )
     for flag, share in (("--system-share", args.system_share), ("--lower-share", args.lower_share)):
         if share is not None and not 0 < share <= 1:
@@ -332,6 +333,7 @@ def _bench(args) -> int:
         system_share=args.system_share,
         lower_share=args.lower_share,
         gather_widths=args.gather_widths,
+        contact_rows=args.contact_rows,
         screen=screen,
     )
     summary = run_bench(scenes, settings, out, log=print)
@@ -471,6 +473,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="flat loop: batch widths each shared piece is compiled at, each 8 times narrower than the one above; "
         "an iteration computes it at the narrowest that holds the starts needing it (default: the scene's, else 3)",
+    )
+    p.add_argument(
+        "--contact-rows",
+        type=int,
+        default=None,
+        help="motion level: Gauss-Newton rows gathered per step from the pairs in contact; 0: every pair's row "
+        "(default: the scene's, else 64 on a CPU, 0 on a GPU)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

@@ -12,8 +12,10 @@ import pytest
 from jaxgrasp import PlanningProblem
 from jaxgrasp.objectives import joint_limits, penetration_penalty
 from jaxgrasp.planner import terms
+from jaxgrasp.planner.contacts import contact_gauss_newton
 from jaxgrasp.planner.layout import CARRIED, HANDOVER
 from jaxgrasp.planner.options import ANGLE_LENGTH
+from jaxgrasp.planner.solve import home_pose
 from jaxgrasp.robots.kinematics import tcp_and_spheres
 from jaxgrasp.scene import scene_from_dict
 from jaxgrasp.scene.grasp import grasp_pose
@@ -298,3 +300,53 @@ def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
     d = np.zeros(len(top.step_scale))
     d[-1] = 1.0
     np.testing.assert_allclose(top.direction(np.eye(d.size), -d), 0.5 * d, rtol=1e-12)
+
+
+def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gauss_newton_terms(handover):
+    """`contact_rows` > 0: the Gauss-Newton blocks and gradient from the rows in contact only (the chain rule
+    through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, on trajectories
+    whose contacts reach every pair group; with fewer slots than some step's contacts, the round takes every row."""
+    problem = handover
+    robot, layout, weights = problem.robot, problem.layout, problem.weights
+    x_top = problem.x_top_init
+    uppers = (home_pose(layout, problem.arrays), x_top)
+    newton_terms = jax.jit(problem.levels.motion_newton_terms, static_argnums=(3, 4))
+    grasps, h_rot, h_pos = terms.split_top(layout, problem.arrays, x_top)
+    rng = np.random.default_rng(3)
+    cases = [
+        (problem.arrays, jnp.asarray(rng.uniform(-s, s, problem.arrays.pinned.shape)) + problem.arrays.q_home)
+        for s in (0.1, 0.3, 0.6, 1.2)
+    ]
+    # The carried block b1 crowded at a step: an obstacle at one of its spheres, b2 on top of it, the table at its
+    # height, so that the carried-block groups have contacts too.
+    arrays, x_motion = cases[1]
+    t = int(np.flatnonzero(np.asarray(arrays.block_env_active[:, 0]))[0])
+    q_t = terms.trajectory(arrays, x_motion, uppers[0])[t]
+    r_b, p_b = terms.block_poses(arrays, t, grasps, h_rot, h_pos, *tcp_and_spheres(robot, q_t)[:2])
+    sphere = terms.step_points(robot, arrays, q_t, t, grasps, h_rot, h_pos)[1][0, 0]
+    crowded = dataclasses.replace(
+        arrays,
+        obstacles=arrays.obstacles.at[0, :3].set(sphere),
+        block_pos=arrays.block_pos.at[:, 1].set(p_b[0]),
+        block_rot=arrays.block_rot.at[:, 1].set(r_b[0]),
+        table_height=sphere[2],
+    )
+    cases.append((crowded, x_motion))
+    groups_in_contact, gathered, fell_back = set(), 0, 0
+    for arrays, x_motion in cases:
+        params = (arrays, weights)
+        q = terms.trajectory(arrays, x_motion, uppers[0])
+        for step in range(q.shape[0]):
+            clearances = terms.step_clearances(robot, layout, arrays, q[step], step, grasps, h_rot, h_pos)
+            margin = weights.collision_margin
+            groups_in_contact |= {k for k, (c, a) in enumerate(clearances) if np.any(np.asarray(a & (c < margin)))}
+        gathered += not bool(contact_gauss_newton(robot, layout, q, x_top, params, 64)[2])
+        fell_back += bool(contact_gauss_newton(robot, layout, q, x_top, params, 1)[2])
+        g_all, blocks_all = newton_terms(x_motion, uppers, params, False, 0)
+        for rows in (64, 1):
+            g, blocks = newton_terms(x_motion, uppers, params, False, rows)
+            np.testing.assert_allclose(g, g_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(g_all)))
+            for band, band_all in zip(blocks, blocks_all, strict=True):
+                np.testing.assert_allclose(band, band_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(band_all)))
+    assert groups_in_contact == set(range(len(terms.PAIR_GROUPS))), groups_in_contact
+    assert gathered >= 2 and fell_back >= 2, (gathered, fell_back)  # both branches were compared

@@ -40,11 +40,12 @@ class BenchSettings:
     motion_solver: str | None = None  # "banded" or "dense"
     motion_hessian: str | None = None  # "exact" or "gauss_newton"
     batch_loop: str | None = None  # "auto", "flat" or "nested"
-    # The flat loop's shares and widths (PlanOptions.system_share, lower_share, gather_widths): they change the
-    # time, not the results.
+    # The flat loop's shares and widths (PlanOptions.system_share, lower_share, gather_widths) and the motion
+    # level's gathered rows: they change the time, not the results.
     system_share: float | None = None
     lower_share: float | None = None
     gather_widths: int | None = None
+    contact_rows: int | None = None  # the motion level's gathered Gauss-Newton rows (PlanOptions.contact_rows)
     screen: Screening | None = None  # screened multi-start (planner.screening); None: every start in full
     resume: bool = False
 
@@ -110,7 +111,7 @@ def run_bench(
 
 SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
 # Recorded in every line but no part of a batch's key: like `chunk`, they change how long a batch takes, not its plans.
-LOOP_SETTINGS = ("system_share", "lower_share", "gather_widths")
+LOOP_SETTINGS = ("system_share", "lower_share", "gather_widths", "contact_rows")
 
 
 def _bench_options(scene: Scene, settings: BenchSettings) -> PlanOptions:

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -27,6 +28,7 @@ from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
+from .contacts import collision_rows, contact_gauss_newton
 from .layout import Layout
 from .options import ANGLE_LENGTH, PlanOptions, Weights
 
@@ -75,13 +77,16 @@ class PlannerLevels:
         """Time-step blocks of the motion Hessian: constant quadratic bands plus per-step collision/limits."""
         return self.motion_newton_terms(x_motion, uppers, params, exact)[1]
 
-    def motion_newton_terms(self, x_motion, uppers, params, exact: bool) -> tuple[jax.Array, BandedBlocks]:
+    def motion_newton_terms(
+        self, x_motion, uppers, params, exact: bool, contact_rows: int = 0
+    ) -> tuple[jax.Array, BandedBlocks]:
         """The motion objective's gradient and Hessian blocks, the per-step terms' part of both from one pass.
 
         `exact`: the true Hessian of each step's terms, with their gradient, from one forward-over-reverse pass.
         Otherwise Gauss-Newton's 2 J^T J of the step residuals (positive semi-definite), and since the step
-        terms are sums of squares, their gradient 2 J^T r from the same Jacobian. Only the quadratic smoothness
-        and slowness terms are differentiated on their own (cheap: no kinematics).
+        terms are sums of squares, their gradient 2 J^T r from the same Jacobian; `contact_rows` > 0: its
+        collision rows from each step's residuals above zero only (`planner.contacts`, the same result). Only the
+        quadratic smoothness and slowness terms are differentiated on their own (cheap: no kinematics).
         """
         x_pose, x_top = uppers
         arrays, w = params
@@ -89,13 +94,25 @@ class PlannerLevels:
         if exact:
             per_step, g_steps = self._motion_step_hessians(q, x_top, params)
         else:
-            jac, residuals = self._motion_step_jacobians(q, x_top, params)
-            per_step, g_steps = 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
+            per_step, g_steps = self._motion_gauss_newton(q, x_top, params, contact_rows)
         velocity_weights = arrays.velocity_weights.astype(q.dtype)
         quadratic = jax.grad(lambda q_: w.smooth * smoothness(q_) + w.slow * slowness(q_, velocity_weights))(q)
         # Pinned entries hold keyframe values in q; their x_motion entries only see the placeholder term.
         g = jnp.where(arrays.pinned, x_motion, quadratic + g_steps)
         return g, self._motion_bands(per_step, params)
+
+    def _motion_gauss_newton(self, q, x_top, params, contact_rows: int):
+        """Every step's Gauss-Newton block `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)`."""
+
+        def every_row():
+            jac, residuals = self._motion_step_jacobians(q, x_top, params)
+            return 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
+
+        if not 0 < contact_rows < collision_rows(self.robot, self.layout, params[0]):
+            return every_row()
+        blocks, gradient, overflow = contact_gauss_newton(self.robot, self.layout, q, x_top, params, contact_rows)
+        # A step with more residuals above zero than rows: this round takes every row, so it stays exact.
+        return jax.lax.cond(overflow, every_row, lambda: (blocks, gradient))
 
     def _motion_step_jacobians(self, q, x_top, params):
         """Every step's residual Jacobian `(T, R, dof)` and residuals `(T, R)` (the primal of the same pass)."""
@@ -208,7 +225,7 @@ class PlannerLevels:
                     BandedHessian(
                         self.motion_blocks,
                         dense=options.motion_solver == "dense",
-                        newton_terms=self.motion_newton_terms,
+                        newton_terms=functools.partial(self.motion_newton_terms, contact_rows=options.contact_rows),
                         exact_newton=options.motion_hessian == "exact",
                     ),
                     NewtonOptions(max_steps=options.max_motion_iterations),

@@ -97,6 +97,11 @@ class PlanOptions:
     # penalties stay active at the minimum) or "exact" (the exact Hessian where it is positive definite, else
     # Gauss-Newton's: about half the steps at about 1.8 times the cost each; docs/method.md)
     motion_hessian: str = "gauss_newton"
+    # motion level's Gauss-Newton Jacobian: 0 = every collision residual's row (jacfwd through all pairs); k > 0 =
+    # only the rows of each step's residuals above zero, in k slots (`planner.contacts`): the same blocks, as a round
+    # where some step has more than k pairs inside the margin takes every row
+
+    contact_rows: int = 0
     # starts solved together: "nested" (vmapped loops, lockstep), "flat" (one loop), or "auto": nested for a group
     # of up to 16 starts, flat for more (planner.solve.group_loop)
     batch_loop: str = "auto"

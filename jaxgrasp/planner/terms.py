@@ -117,20 +117,32 @@ def _group_index(layout: Layout) -> tuple[np.ndarray, ...]:
     return obstacle, table, robot_block[:, 0], robot_block[:, 1], block_block[:, 0], block_block[:, 1]
 
 
+def step_points(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos) -> tuple[jax.Array, jax.Array]:
+    """The sphere centres that move with q at one step: the robot's `(S, 3)` and the blocks' `(B, kb, 3)`."""
+    r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
+    r_b, p_b = block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
+    block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
+    return centres, block_centres
+
+
 def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos):
     """Signed clearances at one step with their activity masks, as a list of (clearance, active) pairs.
 
     The robot and block-block groups hold only the spheres and pairs that `layout` says some step lets count.
     """
-    r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
-    radii = robot.sphere_radius.astype(q.dtype)
-    r_b, p_b = block_poses(arrays, step, grasps, h_rot, h_pos, r_tcp, p_tcp)
-    block_centres = p_b[:, None, :] + jnp.einsum("bij,bkj->bki", r_b, arrays.block_sphere_local.astype(q.dtype))
-    block_radii = arrays.block_sphere_radius.astype(q.dtype)
+    centres, block_centres = step_points(robot, arrays, q, step, grasps, h_rot, h_pos)
+    return clearances_at(robot, layout, arrays, centres, block_centres, step)
+
+
+def clearances_at(robot: Robot, layout: Layout, arrays: ProblemArrays, centres, block_centres, step):
+    """`step_clearances` from the step's moving sphere centres (`step_points`)."""
+    dtype = centres.dtype
+    radii = robot.sphere_radius.astype(dtype)
+    block_radii = arrays.block_sphere_radius.astype(dtype)
     valid = arrays.block_sphere_valid
     block_moving = arrays.block_env_active[step]
-    obs_c, obs_r = arrays.obstacles[:, :3].astype(q.dtype), arrays.obstacles[:, 3].astype(q.dtype)
-    table = arrays.table_height.astype(q.dtype)
+    obs_c, obs_r = arrays.obstacles[:, :3].astype(dtype), arrays.obstacles[:, 3].astype(dtype)
+    table = arrays.table_height.astype(dtype)
     s_obs, s_tab, s_rb, b_rb, first, second = _group_index(layout)
     pairs = []
     # robot - obstacles (moving spheres), robot - table
@@ -173,8 +185,14 @@ def step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weig
 
     The least-squares form gives the Gauss-Newton Hessian 2 J^T J that the motion level's Newton uses.
     """
+    centres, block_centres = step_points(robot, arrays, q, step, grasps, h_rot, h_pos)
+    return step_residuals_at(robot, layout, arrays, centres, block_centres, step, w, sphere_mask)
+
+
+def step_residuals_at(robot, layout, arrays, centres, block_centres, step, w: Weights, sphere_mask=None) -> jax.Array:
+    """`step_residuals` from the step's moving sphere centres (`step_points`)."""
     out = []
-    for k, (clearance, active) in enumerate(step_clearances(robot, layout, arrays, q, step, grasps, h_rot, h_pos)):
+    for k, (clearance, active) in enumerate(clearances_at(robot, layout, arrays, centres, block_centres, step)):
         if sphere_mask is not None:
             active = active & _robot_mask(k, sphere_mask, robot, layout, clearance.shape)
         residual = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
