@@ -6,8 +6,8 @@ factor, two triangular solves and the line search's objectives. Each piece is ji
 random trajectories of the scene (joint values uniform in [-2, 2] rad: many pairs inside the margin), and timed
 `--repeats` times (the median is reported). For scale: the step residuals alone (one pass through the pairs) and the
 Jacobians of the moving points (sphere centres, TCPs) that any Jacobian of the pairs starts from; `contact_terms`:
-the Gauss-Newton blocks and gradient from the rows of the pairs in contact only, gathered into `--contact-rows`
-slots (`planner.contacts`, without the fallback to every row: its cost does not depend on the contacts); and, as a
+the Gauss-Newton blocks and gradient from the rows of the pairs in contact only, gathered `--contact-rows` at a time
+(`planner.contacts`; the random trajectories have many contacts, so this is its cost at its worst); and, as a
 candidate for the two triangular solves, `band_scan_solves`: the factor's band blocks with their diagonal blocks
 inverted, then two unrolled scans of matrix-vector products (not in the library; on the H100 it took 0.5 to 0.6 ms
 against 0.9 ms at 64 to 512 lanes, benchmarks/RESULTS.md, session 33).
@@ -103,7 +103,7 @@ def main() -> None:
         "newton_terms": lambda x: levels.motion_newton_terms(x, uppers, params, False),
         "contact_terms": lambda x: contact_gauss_newton(
             problem.robot, problem.layout, terms.trajectory(arrays, x, x_pose), uppers[1], params, args.contact_rows
-        )[:2],
+        ),
         "exact_blocks": lambda x: levels.motion_newton_terms(x, uppers, params, True),
         "objective": lambda x: levels.motion_objective(x, (), uppers, params),
         "residuals": residuals,

@@ -12,7 +12,6 @@ import pytest
 from jaxgrasp import PlanningProblem
 from jaxgrasp.objectives import joint_limits, penetration_penalty
 from jaxgrasp.planner import terms
-from jaxgrasp.planner.contacts import contact_gauss_newton
 from jaxgrasp.planner.layout import CARRIED, HANDOVER
 from jaxgrasp.planner.options import ANGLE_LENGTH
 from jaxgrasp.planner.solve import home_pose
@@ -305,7 +304,7 @@ def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
 def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gauss_newton_terms(handover):
     """`contact_rows` > 0: the Gauss-Newton blocks and gradient from the rows in contact only (the chain rule
     through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, on trajectories
-    whose contacts reach every pair group; with fewer slots than some step's contacts, the round takes every row."""
+    whose contacts reach every pair group, with one chunk of rows and with many (1 slot, or more contacts than 64)."""
     problem = handover
     robot, layout, weights = problem.robot, problem.layout, problem.weights
     x_top = problem.x_top_init
@@ -332,7 +331,7 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gaus
         table_height=sphere[2],
     )
     cases.append((crowded, x_motion))
-    groups_in_contact, gathered, fell_back = set(), 0, 0
+    groups_in_contact, most_contacts = set(), []
     for arrays, x_motion in cases:
         params = (arrays, weights)
         q = terms.trajectory(arrays, x_motion, uppers[0])
@@ -340,8 +339,12 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gaus
             clearances = terms.step_clearances(robot, layout, arrays, q[step], step, grasps, h_rot, h_pos)
             margin = weights.collision_margin
             groups_in_contact |= {k for k, (c, a) in enumerate(clearances) if np.any(np.asarray(a & (c < margin)))}
-        gathered += not bool(contact_gauss_newton(robot, layout, q, x_top, params, 64)[2])
-        fell_back += bool(contact_gauss_newton(robot, layout, q, x_top, params, 1)[2])
+        residuals = jax.vmap(
+            lambda q_i, t, arrays=arrays: terms.step_residuals(
+                robot, layout, arrays, q_i, t, grasps, h_rot, h_pos, weights
+            )
+        )(q, jnp.arange(q.shape[0]))
+        most_contacts.append(int(jnp.max(jnp.sum(residuals > 0, axis=1))))
         g_all, blocks_all = newton_terms(x_motion, uppers, params, False, 0)
         for rows in (64, 1):
             g, blocks = newton_terms(x_motion, uppers, params, False, rows)
@@ -349,4 +352,4 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gaus
             for band, band_all in zip(blocks, blocks_all, strict=True):
                 np.testing.assert_allclose(band, band_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(band_all)))
     assert groups_in_contact == set(range(len(terms.PAIR_GROUPS))), groups_in_contact
-    assert gathered >= 2 and fell_back >= 2, (gathered, fell_back)  # both branches were compared
+    assert min(most_contacts) > 0 and sorted(most_contacts)[1] <= 64 < max(most_contacts), most_contacts

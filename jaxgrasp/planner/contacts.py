@@ -2,10 +2,11 @@
 
 A step has hundreds of collision residuals (`ur5_pick_place`: 858), and within a 1 cm margin almost all of them
 are zero, with zero Jacobian rows. jacfwd still pushes every joint's tangent through all of them: on a CPU that is
-most of a motion round. Here one forward pass gives the step's moving sphere centres with their Jacobians and
-every residual; the residuals above zero are gathered into `rows` slots, and only their Jacobian rows are formed,
-by the chain rule through the two centres of each pair. This equals the Jacobian of every row exactly while no step
-has more than `rows` residuals above zero; where one has, the round falls back to the full jacfwd (`lax.cond`).
+most of a motion round. Here one forward pass gives each step's moving sphere centres with their Jacobians and
+every residual; the residuals above zero are gathered, `rows` at a time, and only their Jacobian rows are formed, by
+the chain rule through the two centres of each pair. A loop takes as many chunks of `rows` as the step with the most
+contacts needs (none where nothing is in contact), so the result equals the Jacobian of every row for any number of
+contacts, with no branch: under `vmap` too, where a `lax.cond` would run both branches.
 """
 
 from __future__ import annotations
@@ -52,15 +53,16 @@ def collision_rows(robot, layout: Layout, arrays: ProblemArrays) -> int:
     return len(pair_table(robot, layout, arrays)[0])
 
 
-def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> tuple[jax.Array, ...]:
+def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> tuple[jax.Array, jax.Array]:
     """Gauss-Newton blocks `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)` of every step's limit and
-    collision residuals (`PlannerLevels.motion_step_residuals`), with the collision rows of each step's residuals
-    above zero, gathered into `rows` slots; and whether some step has more above zero (then these are not exact)."""
+    collision residuals (`PlannerLevels.motion_step_residuals`), the collision rows formed for the residuals above
+    zero only, `rows` of them per step at a time."""
     arrays, w = params
     grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
     a, b, on_table = (jnp.asarray(v) for v in pair_table(robot, layout, arrays))
-    dtype = q.dtype
+    dtype, dof = q.dtype, q.shape[1]
     obstacles = arrays.obstacles.astype(dtype)
+    fixed = jnp.concatenate([obstacles[:, :3], jnp.zeros((1, 3), dtype)])  # obstacles and the table: no Jacobian
     radius = jnp.concatenate(
         [
             robot.sphere_radius.astype(dtype),
@@ -75,36 +77,44 @@ def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> 
         clearance = jnp.where(plane, p_a[2] - r_a - table, sphere_clearance(p_a, r_a, p_b, r_b))
         return jnp.sqrt(w.collision) * penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
 
-    def step(q_i, t):
+    def step_points(q_i, t):
+        """Every centre `(N, 3)` with its Jacobian `(N, 3, dof)`, and the step's residuals `(R,)`."""
         points = lambda q_: terms.step_points(robot, arrays, q_, t, grasps, h_rot, h_pos)  # noqa: E731
         (j_robot, j_blocks), (centres, block_centres) = jax.jacfwd(lambda q_: (points(q_), points(q_)), has_aux=True)(
             q_i
         )
         residuals = terms.step_residuals_at(robot, layout, arrays, centres, block_centres, t, w)
-        in_contact = residuals > 0
-        # The rows above zero, in order, gathered into `rows` slots (a cumulative count and a scatter: XLA:CPU's
-        # top_k took 5 ms here, more than jacfwd through every row).
-        slot = jnp.where(in_contact, jnp.cumsum(in_contact) - 1, rows)
-        index = jnp.zeros(rows, jnp.int32).at[slot].set(jnp.arange(residuals.shape[0], dtype=jnp.int32), mode="drop")
-        count = jnp.sum(in_contact)
-        contact = jnp.where(jnp.arange(rows) < count, residuals[index], 0.0)
-        fixed = jnp.concatenate([obstacles[:, :3], jnp.zeros((1, 3), dtype)])
         p = jnp.concatenate([centres, block_centres.reshape(-1, 3), fixed])
-        jac = jnp.concatenate([j_robot, j_blocks.reshape(-1, 3, q_i.shape[0])])
-        jac = jnp.concatenate([jac, jnp.zeros((fixed.shape[0], *jac.shape[1:]), dtype)])
+        jac = jnp.concatenate([j_robot, j_blocks.reshape(-1, 3, dof), jnp.zeros((fixed.shape[0], 3, dof), dtype)])
+        return p, jac, residuals
+
+    def step_rows(p, jac, index):
+        """The Jacobian rows `(rows, dof)` of the residuals `index`, from their two centres."""
         i_a, i_b = a[index], b[index]
         g_a, g_b = jax.vmap(jax.grad(row_residual, argnums=(0, 1)))(
             p[i_a], p[i_b], radius[i_a], radius[i_b], on_table[index]
         )
-        rows_j = jnp.einsum("ki,kij->kj", g_a, jac[i_a]) + jnp.einsum("ki,kij->kj", g_b, jac[i_b])
-        rows_j = jnp.where((contact > 0)[:, None], rows_j, 0.0)
-        limit_r, limit_j = _limit_rows(arrays, w, q_i)
-        blocks = 2 * (limit_j.T @ limit_j + rows_j.T @ rows_j)
-        gradient = 2 * (limit_j.T @ limit_r + rows_j.T @ contact)
-        return blocks, gradient, count
+        return jnp.einsum("ki,kij->kj", g_a, jac[i_a]) + jnp.einsum("ki,kij->kj", g_b, jac[i_b])
 
-    blocks, gradient, in_contact = jax.vmap(step)(q, jnp.arange(q.shape[0]))
-    return blocks, gradient, jnp.any(in_contact > rows)
+    p, jac, residuals = jax.vmap(step_points)(q, jnp.arange(q.shape[0]))
+    in_contact = residuals > 0
+    rank = jnp.cumsum(in_contact, axis=1) - 1  # a residual's place among its step's contacts
+    count = jnp.sum(in_contact, axis=1)
+    everything = jnp.arange(residuals.shape[1], dtype=jnp.int32)
+
+    def chunk(c, acc):
+        # Contacts c * rows to (c + 1) * rows - 1 of each step into the slots (a scatter: XLA:CPU's top_k took 5 ms).
+        slot = jnp.where(in_contact & (rank >= c * rows), rank - c * rows, rows)
+        index = jax.vmap(lambda s: jnp.zeros(rows, jnp.int32).at[s].set(everything, mode="drop"))(slot)
+        filled = c * rows + jnp.arange(rows) < count[:, None]
+        r = jnp.where(filled, jnp.take_along_axis(residuals, index, axis=1), 0.0)
+        j = jnp.where(filled[..., None], jax.vmap(step_rows)(p, jac, index), 0.0)
+        blocks, gradient = acc
+        return blocks + 2 * jnp.einsum("tki,tkj->tij", j, j), gradient + 2 * jnp.einsum("tki,tk->ti", j, r)
+
+    limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
+    start = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j), 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r)
+    return jax.lax.fori_loop(0, (jnp.max(count) + rows - 1) // rows, chunk, start)
 
 
 def _limit_rows(arrays, w, q_i):

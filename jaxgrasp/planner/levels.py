@@ -103,16 +103,10 @@ class PlannerLevels:
 
     def _motion_gauss_newton(self, q, x_top, params, contact_rows: int):
         """Every step's Gauss-Newton block `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)`."""
-
-        def every_row():
-            jac, residuals = self._motion_step_jacobians(q, x_top, params)
-            return 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
-
-        if not 0 < contact_rows < collision_rows(self.robot, self.layout, params[0]):
-            return every_row()
-        blocks, gradient, overflow = contact_gauss_newton(self.robot, self.layout, q, x_top, params, contact_rows)
-        # A step with more residuals above zero than rows: this round takes every row, so it stays exact.
-        return jax.lax.cond(overflow, every_row, lambda: (blocks, gradient))
+        if 0 < contact_rows < collision_rows(self.robot, self.layout, params[0]):
+            return contact_gauss_newton(self.robot, self.layout, q, x_top, params, contact_rows)
+        jac, residuals = self._motion_step_jacobians(q, x_top, params)
+        return 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
 
     def _motion_step_jacobians(self, q, x_top, params):
         """Every step's residual Jacobian `(T, R, dof)` and residuals `(T, R)` (the primal of the same pass)."""
