@@ -92,6 +92,9 @@ def main() -> None:
     parser.add_argument(
         "--chunk", type=int, default=None, help="starts solved together per device; 0: all (default: the device's)"
     )
+    parser.add_argument(
+        "--contact-rows", type=int, default=None, help="motion Gauss-Newton rows per chunk (default: the device's)"
+    )
     parser.add_argument("--jobs", type=int, default=4, help="compiles at once")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
     args = parser.parse_args()
@@ -137,6 +140,7 @@ def main() -> None:
                 motion_solver=args.motion_solver,
                 motion_hessian=hessian,
                 batch_loop=loop,
+                contact_rows=args.contact_rows,
             ),
         )
     chunk = "auto" if args.chunk is None else (args.chunk or None)
@@ -210,6 +214,7 @@ def main() -> None:
                     "system_share",
                     "lower_share",
                     "gather_widths",
+                    "contact_rows",
                     "max_iterations",
                 )
             },
