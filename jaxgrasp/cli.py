@@ -479,7 +479,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="motion level: Gauss-Newton rows gathered per step from the pairs in contact; 0: every pair's row "
-        "(default: the scene's, else 64 on a CPU, 0 on a GPU)",
+        "(default: the scene's, else 64)",
     )
     p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
     p.set_defaults(run=_bench)

@@ -1,7 +1,8 @@
 """Whether a compiled batch of starts fits its device's memory, checked before it runs.
 
 Every start solved together carries its own Newton systems and sphere-pair Jacobians through the loops (about
-0.8 MiB per start for the UR5 at n = 32 in float32 on an H100, flat loop with its default shares, one line-search
+0.4 MiB per start, 0.7 MiB with every collision row's Jacobian (`contact_rows = 0`), for the UR5 at n = 32 in
+float32 on an H100, flat loop with its default shares, one line-search
 trial a round; 5 MiB when every start's systems and rounds are computed at once, 13 MiB with eight trials too), so a
 batch of thousands of starts can outgrow an accelerator. Without this check
 such a batch ends in an allocator failure deep in the run; with it, one JaxgraspError says how many starts fit.

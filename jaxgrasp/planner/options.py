@@ -98,10 +98,10 @@ class PlanOptions:
     # Gauss-Newton's: about half the steps at about 1.8 times the cost each; docs/method.md)
     motion_hessian: str = "gauss_newton"
     # motion level's Gauss-Newton Jacobian: 0 = every collision residual's row (jacfwd through all pairs); k > 0 =
-    # only the rows of each step's residuals above zero, in k slots (`planner.contacts`): the same blocks, as a round
-    # where some step has more than k pairs inside the margin takes every row
-
-    contact_rows: int = 0
+    # only the rows of the residuals above zero, k per step at a time (`planner.contacts`), the same blocks. 64: a
+    # 32-step UR5 round's Gauss-Newton terms in 1.7 against 4.8 ms on a CPU; 1024 H100 starts in 0.95 of the time
+    # with half the memory (benchmarks/RESULTS.md)
+    contact_rows: int = 64
     # starts solved together: "nested" (vmapped loops, lockstep), "flat" (one loop), or "auto": nested for a group
     # of up to 16 starts, flat for more (planner.solve.group_loop)
     batch_loop: str = "auto"

@@ -39,7 +39,6 @@ from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, s
 from .starts import (
     default_batch_loop,
     default_chunk,
-    default_contact_rows,
     default_motion_solver,
     join_groups,
     map_starts,
@@ -72,8 +71,6 @@ def scene_options(scene: Scene) -> PlanOptions:
         options = options.replace(motion_solver=default_motion_solver(devices))
     if "batch_loop" not in scene.solver:
         options = options.replace(batch_loop=default_batch_loop(devices))
-    if "contact_rows" not in scene.solver:
-        options = options.replace(contact_rows=default_contact_rows(devices))
     return options
 
 

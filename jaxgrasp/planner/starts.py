@@ -41,17 +41,6 @@ def default_motion_solver(devices: list) -> str:
     return "banded" if devices[0].platform == "cpu" else "dense"
 
 
-def default_contact_rows(devices: list) -> int:
-    """The motion level's Gauss-Newton rows per step where a scene sets none (`PlanOptions.contact_rows`): 64 on a
-    CPU, 0 (every row) on an accelerator.
-
-    The gathered rows' path takes every row in a round where some step has more pairs in contact (a `lax.cond`).
-    A CPU solves its starts one at a time, so the cond runs one branch: 20 random UR5 tasks took 0.71 of the time
-    per task. An accelerator vmaps its starts, and a vmapped cond runs both branches.
-    """
-    return 64 if devices[0].platform == "cpu" else 0
-
-
 def vmap_starts(fn: Callable) -> Callable:
     """`jax.vmap(fn)` over the leading axis of its arguments, except that a batch of one start calls `fn` on it
     directly (the CPU default, `default_chunk`).
