@@ -24,7 +24,7 @@ def pair_table(robot, layout: Layout, arrays: ProblemArrays) -> tuple[np.ndarray
     """For every collision residual of `terms.step_residuals`, in its order: the indices of its two centres among
     `[robot spheres (S), block spheres (B * kb), obstacles (O), the table (1)]`, and whether the second is the table.
 
-    It follows `terms.clearances_at` group by group (tests/test_planner.py checks the two agree).
+    It follows `terms.clearances_at` group by group (tests/test_dual_arm.py checks the rows it gives).
     """
     s = robot.num_spheres
     num_blocks, kb = arrays.block_sphere_radius.shape
@@ -46,11 +46,6 @@ def pair_table(robot, layout: Layout, arrays: ProblemArrays) -> tuple[np.ndarray
     a = np.concatenate([g[0].ravel() for g in groups]).astype(np.int32)
     b = np.concatenate([g[1].ravel() for g in groups]).astype(np.int32)
     return a, b, b == table
-
-
-def collision_rows(robot, layout: Layout, arrays: ProblemArrays) -> int:
-    """The number of collision residuals a step has."""
-    return len(pair_table(robot, layout, arrays)[0])
 
 
 def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> tuple[jax.Array, jax.Array]:
@@ -79,10 +74,12 @@ def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> 
 
     def step_points(q_i, t):
         """Every centre `(N, 3)` with its Jacobian `(N, 3, dof)`, and the step's residuals `(R,)`."""
-        points = lambda q_: terms.step_points(robot, arrays, q_, t, grasps, h_rot, h_pos)  # noqa: E731
-        (j_robot, j_blocks), (centres, block_centres) = jax.jacfwd(lambda q_: (points(q_), points(q_)), has_aux=True)(
-            q_i
-        )
+
+        def with_value(q_):
+            points = terms.step_points(robot, arrays, q_, t, grasps, h_rot, h_pos)
+            return points, points
+
+        (j_robot, j_blocks), (centres, block_centres) = jax.jacfwd(with_value, has_aux=True)(q_i)
         residuals = terms.step_residuals_at(robot, layout, arrays, centres, block_centres, t, w)
         p = jnp.concatenate([centres, block_centres.reshape(-1, 3), fixed])
         jac = jnp.concatenate([j_robot, j_blocks.reshape(-1, 3, dof), jnp.zeros((fixed.shape[0], 3, dof), dtype)])
@@ -100,12 +97,12 @@ def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> 
     in_contact = residuals > 0
     rank = jnp.cumsum(in_contact, axis=1) - 1  # a residual's place among its step's contacts
     count = jnp.sum(in_contact, axis=1)
-    everything = jnp.arange(residuals.shape[1], dtype=jnp.int32)
+    residual_ids = jnp.arange(residuals.shape[1], dtype=jnp.int32)
 
     def chunk(c, acc):
         # Contacts c * rows to (c + 1) * rows - 1 of each step into the slots (a scatter: XLA:CPU's top_k took 5 ms).
         slot = jnp.where(in_contact & (rank >= c * rows), rank - c * rows, rows)
-        index = jax.vmap(lambda s: jnp.zeros(rows, jnp.int32).at[s].set(everything, mode="drop"))(slot)
+        index = jax.vmap(lambda s: jnp.zeros(rows, jnp.int32).at[s].set(residual_ids, mode="drop"))(slot)
         filled = c * rows + jnp.arange(rows) < count[:, None]
         r = jnp.where(filled, jnp.take_along_axis(residuals, index, axis=1), 0.0)
         j = jnp.where(filled[..., None], jax.vmap(step_rows)(p, jac, index), 0.0)

@@ -28,7 +28,7 @@ from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
-from .contacts import collision_rows, contact_gauss_newton
+from .contacts import contact_gauss_newton
 from .layout import Layout
 from .options import ANGLE_LENGTH, PlanOptions, Weights
 
@@ -103,7 +103,7 @@ class PlannerLevels:
 
     def _motion_gauss_newton(self, q, x_top, params, contact_rows: int):
         """Every step's Gauss-Newton block `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)`."""
-        if 0 < contact_rows < collision_rows(self.robot, self.layout, params[0]):
+        if contact_rows > 0:
             return contact_gauss_newton(self.robot, self.layout, q, x_top, params, contact_rows)
         jac, residuals = self._motion_step_jacobians(q, x_top, params)
         return 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
