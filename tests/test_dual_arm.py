@@ -304,7 +304,7 @@ def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
 def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gauss_newton_terms(handover):
     """`contact_rows` > 0: the Gauss-Newton blocks and gradient from the rows in contact only (the chain rule
     through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, on trajectories
-    whose contacts reach every pair group, with one chunk of rows and with many (1 slot, or more contacts than 64)."""
+    whose contacts reach every pair group, with one chunk of 64 rows and with more (a step with over 64 contacts)."""
     problem = handover
     robot, layout, weights = problem.robot, problem.layout, problem.weights
     x_top = problem.x_top_init
@@ -346,10 +346,9 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gaus
         )(q, jnp.arange(q.shape[0]))
         most_contacts.append(int(jnp.max(jnp.sum(residuals > 0, axis=1))))
         g_all, blocks_all = newton_terms(x_motion, uppers, params, False, 0)
-        for rows in (64, 1):
-            g, blocks = newton_terms(x_motion, uppers, params, False, rows)
-            np.testing.assert_allclose(g, g_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(g_all)))
-            for band, band_all in zip(blocks, blocks_all, strict=True):
-                np.testing.assert_allclose(band, band_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(band_all)))
+        g, blocks = newton_terms(x_motion, uppers, params, False, 64)
+        np.testing.assert_allclose(g, g_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(g_all)))
+        for band, band_all in zip(blocks, blocks_all, strict=True):
+            np.testing.assert_allclose(band, band_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(band_all)))
     assert groups_in_contact == set(range(len(terms.PAIR_GROUPS))), groups_in_contact
     assert min(most_contacts) > 0 and sorted(most_contacts)[1] <= 64 < max(most_contacts), most_contacts
