@@ -331,20 +331,27 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gaus
         table_height=sphere[2],
     )
     cases.append((crowded, x_motion))
+    margin = weights.collision_margin
+
+    @jax.jit  # op by op, the per-step pair groups took most of this test's time
+    def contacts(arrays, x_motion):
+        """Whether each pair group has a contact at some step, and the most residuals above zero at a step."""
+        q = terms.trajectory(arrays, x_motion, uppers[0])
+
+        def step(q_i, t):
+            clearances = terms.step_clearances(robot, layout, arrays, q_i, t, grasps, h_rot, h_pos)
+            residuals = terms.step_residuals(robot, layout, arrays, q_i, t, grasps, h_rot, h_pos, weights)
+            return jnp.stack([jnp.any(a & (c < margin)) for c, a in clearances]), jnp.sum(residuals > 0)
+
+        groups, counts = jax.vmap(step)(q, jnp.arange(q.shape[0]))
+        return jnp.any(groups, axis=0), jnp.max(counts)
+
     groups_in_contact, most_contacts = set(), []
     for arrays, x_motion in cases:
         params = (arrays, weights)
-        q = terms.trajectory(arrays, x_motion, uppers[0])
-        for step in range(q.shape[0]):
-            clearances = terms.step_clearances(robot, layout, arrays, q[step], step, grasps, h_rot, h_pos)
-            margin = weights.collision_margin
-            groups_in_contact |= {k for k, (c, a) in enumerate(clearances) if np.any(np.asarray(a & (c < margin)))}
-        residuals = jax.vmap(
-            lambda q_i, t, arrays=arrays: terms.step_residuals(
-                robot, layout, arrays, q_i, t, grasps, h_rot, h_pos, weights
-            )
-        )(q, jnp.arange(q.shape[0]))
-        most_contacts.append(int(jnp.max(jnp.sum(residuals > 0, axis=1))))
+        groups, most = contacts(arrays, x_motion)
+        groups_in_contact |= set(np.flatnonzero(np.asarray(groups)).tolist())
+        most_contacts.append(int(most))
         g_all, blocks_all = newton_terms(x_motion, uppers, params, False, 0)
         g, blocks = newton_terms(x_motion, uppers, params, False, 64)
         np.testing.assert_allclose(g, g_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(g_all)))
