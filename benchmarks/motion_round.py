@@ -7,7 +7,9 @@ random trajectories of the scene (joint values uniform in [-2, 2] rad: many pair
 `--repeats` times (the median is reported). For scale: the step residuals alone (one pass through the pairs) and the
 Jacobians of the moving points (sphere centres, TCPs) that any Jacobian of the pairs starts from; `contact_terms`:
 the Gauss-Newton blocks and gradient from the rows of the pairs in contact only, gathered `--contact-rows` at a time
-(`planner.contacts`; the random trajectories have many contacts, so this is its cost at its worst); and, as a
+(`planner.contacts`; the random trajectories have many contacts, so this is its cost at its worst);
+`exact_blocks` and `contact_exact_blocks`: the exact blocks that the sensitivities use, through every pair and from
+the pairs in contact; and, as a
 candidate for the two triangular solves, `band_scan_solves`: the factor's band blocks with their diagonal blocks
 inverted, then two unrolled scans of matrix-vector products (not in the library; on the H100 it took 0.5 to 0.6 ms
 against 0.9 ms at 64 to 512 lanes, benchmarks/RESULTS.md, session 33).
@@ -49,7 +51,6 @@ def main() -> None:
     from jaxgrasp.multilevel import linalg
     from jaxgrasp.multilevel.banded import banded_to_dense
     from jaxgrasp.planner import terms
-    from jaxgrasp.planner.contacts import contact_gauss_newton
     from jaxgrasp.planner.solve import home_pose
     from jaxgrasp.robots.kinematics import tcp_and_spheres
 
@@ -101,10 +102,9 @@ def main() -> None:
 
     pieces = {
         "newton_terms": lambda x: levels.motion_newton_terms(x, uppers, params, False),
-        "contact_terms": lambda x: contact_gauss_newton(
-            problem.robot, problem.layout, terms.trajectory(arrays, x, x_pose), uppers[1], params, args.contact_rows
-        ),
+        "contact_terms": lambda x: levels.motion_newton_terms(x, uppers, params, False, args.contact_rows),
         "exact_blocks": lambda x: levels.motion_newton_terms(x, uppers, params, True),
+        "contact_exact_blocks": lambda x: levels.motion_newton_terms(x, uppers, params, True, args.contact_rows),
         "objective": lambda x: levels.motion_objective(x, (), uppers, params),
         "residuals": residuals,
         "points_jacobian": points_jacobian,

@@ -301,10 +301,11 @@ def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
     np.testing.assert_allclose(top.direction(np.eye(d.size), -d), 0.5 * d, rtol=1e-12)
 
 
-def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gauss_newton_terms(handover):
+def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newton_terms(handover):
     """`contact_rows` > 0: the Gauss-Newton blocks and gradient from the rows in contact only (the chain rule
-    through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, on trajectories
-    whose contacts reach every pair group, with one chunk of 64 rows and with more (a step with over 64 contacts)."""
+    through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, and the exact
+    blocks those of forward over reverse through every pair, on trajectories whose contacts reach every pair group,
+    with one chunk of 64 rows and with more (a step with over 64 contacts)."""
     problem = handover
     robot, layout, weights = problem.robot, problem.layout, problem.weights
     x_top = problem.x_top_init
@@ -352,10 +353,11 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_gaus
         groups, most = contacts(arrays, x_motion)
         groups_in_contact |= set(np.flatnonzero(np.asarray(groups)).tolist())
         most_contacts.append(int(most))
-        g_all, blocks_all = newton_terms(x_motion, uppers, params, False, 0)
-        g, blocks = newton_terms(x_motion, uppers, params, False, 64)
-        np.testing.assert_allclose(g, g_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(g_all)))
-        for band, band_all in zip(blocks, blocks_all, strict=True):
-            np.testing.assert_allclose(band, band_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(band_all)))
+        for exact in (False, True):
+            g_all, blocks_all = newton_terms(x_motion, uppers, params, exact, 0)
+            g, blocks = newton_terms(x_motion, uppers, params, exact, 64)
+            np.testing.assert_allclose(g, g_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(g_all)))
+            for band, band_all in zip(blocks, blocks_all, strict=True):
+                np.testing.assert_allclose(band, band_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(band_all)))
     assert groups_in_contact == set(range(len(terms.PAIR_GROUPS))), groups_in_contact
     assert min(most_contacts) > 0 and sorted(most_contacts)[1] <= 64 < max(most_contacts), most_contacts

@@ -1,12 +1,13 @@
-"""The motion level's Gauss-Newton terms from the collision rows in contact only.
+"""The motion level's Newton terms (Gauss-Newton or exact blocks) from the collision rows in contact only.
 
 A step has hundreds of collision residuals (`ur5_pick_place`: 858), and within a 1 cm margin almost all of them
-are zero, with zero Jacobian rows. jacfwd still pushes every joint's tangent through all of them: on a CPU that is
-most of a motion round. Here one forward pass gives each step's moving sphere centres with their Jacobians and
-every residual; the residuals above zero are gathered, `rows` at a time, and only their Jacobian rows are formed, by
-the chain rule through the two centres of each pair. A loop takes as many chunks of `rows` as the step with the most
-contacts needs (none where nothing is in contact), so the result equals the Jacobian of every row for any number of
-contacts, with no branch: under `vmap` too, where a `lax.cond` would run both branches.
+are zero, with zero Jacobian rows and zero curvature. jacfwd (and the exact blocks' forward over reverse) still push
+every joint's tangent through all of them: on a CPU that is most of a motion round. Here one forward pass gives each
+step's moving sphere centres with their Jacobians and every residual; the residuals above zero are gathered, `rows`
+at a time, and only their Jacobian rows (and curvature) are formed, by the chain rule through the two centres of
+each pair. A loop takes as many chunks of `rows` as the step with the most contacts needs (none where nothing is in
+contact), so the result equals that through every row for any number of contacts, with no branch: under `vmap`
+too, where a `lax.cond` would run both branches.
 """
 
 from __future__ import annotations
@@ -48,14 +49,23 @@ def pair_table(robot, layout: Layout, arrays: ProblemArrays) -> tuple[np.ndarray
     return a, b, b == table
 
 
-def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> tuple[jax.Array, jax.Array]:
-    """Gauss-Newton blocks `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)` of every step's limit and
-    collision residuals (`PlannerLevels.motion_step_residuals`), the collision rows formed for the residuals above
-    zero only, `rows` of them per step at a time."""
+def contact_newton_terms(
+    robot, layout: Layout, q, x_top, params, rows: int, exact: bool = False
+) -> tuple[jax.Array, jax.Array]:
+    """Every step's block `(T, dof, dof)` and gradient `(T, dof)` of its limit and collision terms (the sum of
+    squares of `PlannerLevels.motion_step_residuals`), the collision rows formed for the residuals above zero only,
+    `rows` of them per step at a time.
+
+    The block is Gauss-Newton's `2 J^T J`, or with `exact` the true Hessian `2 J^T J + 2 sum_i r_i d^2 r_i`: each
+    contact's curvature through its pair's two centres, `Jc^T (d^2 r_i / dc^2) Jc`, plus the centres' own curvature
+    in q, which is one Hessian per step of `sum_n lambda_n . c_n(q)` with `lambda_n = sum_i r_i dr_i/dc_n` (only the
+    pairs in contact weigh it, so it needs no pass through the others).
+    """
     arrays, w = params
     grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
     a, b, on_table = (jnp.asarray(v) for v in pair_table(robot, layout, arrays))
-    dtype, dof = q.dtype, q.shape[1]
+    dtype, (T, dof) = q.dtype, q.shape
+    steps = jnp.arange(T)
     obstacles = arrays.obstacles.astype(dtype)
     fixed = jnp.concatenate([obstacles[:, :3], jnp.zeros((1, 3), dtype)])  # obstacles and the table: no Jacobian
     radius = jnp.concatenate(
@@ -68,32 +78,47 @@ def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> 
     )
     table = arrays.table_height.astype(dtype)
 
-    def row_residual(p_a, p_b, r_a, r_b, plane):
+    def row_residual(pair, r_a, r_b, plane):
+        """One residual from its two centres `pair = (c_a, c_b)` `(6,)`."""
+        p_a, p_b = pair[:3], pair[3:]
         clearance = jnp.where(plane, p_a[2] - r_a - table, sphere_clearance(p_a, r_a, p_b, r_b))
         return jnp.sqrt(w.collision) * penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
 
+    moving = robot.num_spheres + arrays.block_sphere_radius.size
+
+    def moving_points(q_i, t):
+        """The centres that move with q `(S + B * kb, 3)`: the robot's, then the blocks'."""
+        centres, block_centres = terms.step_points(robot, arrays, q_i, t, grasps, h_rot, h_pos)
+        return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
+
     def step_points(q_i, t):
         """Every centre `(N, 3)` with its Jacobian `(N, 3, dof)`, and the step's residuals `(R,)`."""
-
-        def with_value(q_):
-            points = terms.step_points(robot, arrays, q_, t, grasps, h_rot, h_pos)
-            return points, points
-
-        (j_robot, j_blocks), (centres, block_centres) = jax.jacfwd(with_value, has_aux=True)(q_i)
+        with_value = lambda q_: (moving_points(q_, t),) * 2  # noqa: E731
+        jac, points = jax.jacfwd(with_value, has_aux=True)(q_i)
+        centres, block_centres = points[: robot.num_spheres], points[robot.num_spheres :]
+        block_centres = block_centres.reshape(arrays.block_sphere_radius.shape + (3,))
         residuals = terms.step_residuals_at(robot, layout, arrays, centres, block_centres, t, w)
-        p = jnp.concatenate([centres, block_centres.reshape(-1, 3), fixed])
-        jac = jnp.concatenate([j_robot, j_blocks.reshape(-1, 3, dof), jnp.zeros((fixed.shape[0], 3, dof), dtype)])
-        return p, jac, residuals
+        p = jnp.concatenate([points, fixed])
+        return p, jnp.concatenate([jac, jnp.zeros((fixed.shape[0], 3, dof), dtype)]), residuals
 
-    def step_rows(p, jac, index):
-        """The Jacobian rows `(rows, dof)` of the residuals `index`, from their two centres."""
+    def step_rows(p, jac, index, r, filled):
+        """The residuals `index`' Jacobian rows `(rows, dof)`, their curvature through their centres (`exact`) and
+        their weights `r_i dr_i/dc` on the centres `(N, 3)`, from their two centres; zero where not `filled`."""
         i_a, i_b = a[index], b[index]
-        g_a, g_b = jax.vmap(jax.grad(row_residual, argnums=(0, 1)))(
-            p[i_a], p[i_b], radius[i_a], radius[i_b], on_table[index]
-        )
-        return jnp.einsum("ki,kij->kj", g_a, jac[i_a]) + jnp.einsum("ki,kij->kj", g_b, jac[i_b])
+        pair = jnp.concatenate([p[i_a], p[i_b]], axis=1)
+        j_pair = jnp.concatenate([jac[i_a], jac[i_b]], axis=1)  # (rows, 6, dof)
+        args = (pair, radius[i_a], radius[i_b], on_table[index])
+        g = jax.vmap(jax.grad(row_residual))(*args)
+        j = jnp.where(filled[:, None], jnp.einsum("ki,kij->kj", g, j_pair), 0.0)
+        if not exact:
+            return j, None, None
+        h = jax.vmap(jax.hessian(row_residual))(*args)
+        r = jnp.where(filled, r, 0.0)
+        curvature = jnp.einsum("k,kai,kab,kbj->ij", r, j_pair, h, j_pair)
+        lam = jnp.zeros_like(p).at[i_a].add(r[:, None] * g[:, :3]).at[i_b].add(r[:, None] * g[:, 3:])
+        return j, curvature, lam
 
-    p, jac, residuals = jax.vmap(step_points)(q, jnp.arange(q.shape[0]))
+    p, jac, residuals = jax.vmap(step_points)(q, steps)
     in_contact = residuals > 0
     rank = jnp.cumsum(in_contact, axis=1) - 1  # a residual's place among its step's contacts
     count = jnp.sum(in_contact, axis=1)
@@ -105,15 +130,28 @@ def contact_gauss_newton(robot, layout: Layout, q, x_top, params, rows: int) -> 
         index = jax.vmap(lambda s: jnp.zeros(rows, jnp.int32).at[s].set(residual_ids, mode="drop"))(slot)
         filled = c * rows + jnp.arange(rows) < count[:, None]
         r = jnp.where(filled, jnp.take_along_axis(residuals, index, axis=1), 0.0)
-        j = jnp.where(filled[..., None], jax.vmap(step_rows)(p, jac, index), 0.0)
-        blocks, gradient = acc
-        return blocks + 2 * jnp.einsum("tki,tkj->tij", j, j), gradient + 2 * jnp.einsum("tki,tk->ti", j, r)
+        j, curvature, lam = jax.vmap(step_rows)(p, jac, index, r, filled)
+        blocks, gradient, lam_sum = acc
+        blocks = blocks + 2 * jnp.einsum("tki,tkj->tij", j, j)
+        if exact:
+            blocks, lam_sum = blocks + 2 * curvature, lam_sum + lam
+        return blocks, gradient + 2 * jnp.einsum("tki,tk->ti", j, r), lam_sum
 
     limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
-    start = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j), 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r)
-    return jax.lax.fori_loop(0, (jnp.max(count) + rows - 1) // rows, chunk, start)
+    if exact:
+        limit_sum = lambda q_i: jnp.sum(jnp.square(terms.weighted_limit_residuals(arrays, q_i, w)))  # noqa: E731
+        limit_blocks = jax.vmap(jax.hessian(limit_sum))(q)
+    else:
+        limit_blocks = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j)
+    start = limit_blocks, 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r), jnp.zeros_like(p)
+    blocks, gradient, lam = jax.lax.fori_loop(0, (jnp.max(count) + rows - 1) // rows, chunk, start)
+    if exact:
+        weighed = lambda q_i, t, lam_i: jnp.vdot(lam_i[:moving], moving_points(q_i, t))  # noqa: E731
+        blocks = blocks + 2 * jax.vmap(jax.hessian(weighed))(q, steps, lam)
+    return blocks, gradient
 
 
 def _limit_rows(arrays, w, q_i):
-    limit = lambda q_: jnp.sqrt(w.limits) * terms.limit_residuals(arrays, q_, w)  # noqa: E731
-    return limit(q_i), jax.jacfwd(limit)(q_i)
+    """One step's weighted limit residuals and their Jacobian."""
+    residuals = lambda q_: terms.weighted_limit_residuals(arrays, q_, w)  # noqa: E731
+    return residuals(q_i), jax.jacfwd(residuals)(q_i)

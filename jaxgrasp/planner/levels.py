@@ -28,7 +28,7 @@ from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
-from .contacts import contact_gauss_newton
+from .contacts import contact_newton_terms
 from .layout import Layout
 from .options import ANGLE_LENGTH, PlanOptions, Weights
 
@@ -45,7 +45,7 @@ class PlannerLevels:
         """Residuals r of one step's limit and collision terms (their sum of squares)."""
         arrays, w = params
         grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
-        limit = jnp.sqrt(w.limits) * terms.limit_residuals(arrays, q_i, w)
+        limit = terms.weighted_limit_residuals(arrays, q_i, w)
         collision = terms.step_residuals(self.robot, self.layout, arrays, q_i, step, grasps, h_rot, h_pos, w)
         return jnp.concatenate([limit, collision])
 
@@ -73,9 +73,9 @@ class PlannerLevels:
         placeholder = 0.5 * jnp.sum(jnp.where(arrays.pinned, x_motion, 0.0) ** 2)
         return sum(self.motion_terms(q, x_top, params).values()) + placeholder
 
-    def motion_blocks(self, x_motion, uppers, params, exact: bool) -> BandedBlocks:
+    def motion_blocks(self, x_motion, uppers, params, exact: bool, contact_rows: int = 0) -> BandedBlocks:
         """Time-step blocks of the motion Hessian: constant quadratic bands plus per-step collision/limits."""
-        return self.motion_newton_terms(x_motion, uppers, params, exact)[1]
+        return self.motion_newton_terms(x_motion, uppers, params, exact, contact_rows)[1]
 
     def motion_newton_terms(
         self, x_motion, uppers, params, exact: bool, contact_rows: int = 0
@@ -84,27 +84,27 @@ class PlannerLevels:
 
         `exact`: the true Hessian of each step's terms, with their gradient, from one forward-over-reverse pass.
         Otherwise Gauss-Newton's 2 J^T J of the step residuals (positive semi-definite), and since the step
-        terms are sums of squares, their gradient 2 J^T r from the same Jacobian; `contact_rows` > 0: its
-        collision rows from each step's residuals above zero only (`planner.contacts`, the same result). Only the
+        terms are sums of squares, their gradient 2 J^T r from the same Jacobian. `contact_rows` > 0: either one
+        from each step's collision residuals above zero only (`planner.contacts`, the same result). Only the
         quadratic smoothness and slowness terms are differentiated on their own (cheap: no kinematics).
         """
         x_pose, x_top = uppers
         arrays, w = params
         q = terms.trajectory(arrays, x_motion, x_pose)
-        if exact:
+        if contact_rows > 0:
+            per_step, g_steps = contact_newton_terms(self.robot, self.layout, q, x_top, params, contact_rows, exact)
+        elif exact:
             per_step, g_steps = self._motion_step_hessians(q, x_top, params)
         else:
-            per_step, g_steps = self._motion_gauss_newton(q, x_top, params, contact_rows)
+            per_step, g_steps = self._motion_gauss_newton(q, x_top, params)
         velocity_weights = arrays.velocity_weights.astype(q.dtype)
         quadratic = jax.grad(lambda q_: w.smooth * smoothness(q_) + w.slow * slowness(q_, velocity_weights))(q)
         # Pinned entries hold keyframe values in q; their x_motion entries only see the placeholder term.
         g = jnp.where(arrays.pinned, x_motion, quadratic + g_steps)
         return g, self._motion_bands(per_step, params)
 
-    def _motion_gauss_newton(self, q, x_top, params, contact_rows: int):
+    def _motion_gauss_newton(self, q, x_top, params):
         """Every step's Gauss-Newton block `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)`."""
-        if contact_rows > 0:
-            return contact_gauss_newton(self.robot, self.layout, q, x_top, params, contact_rows)
         jac, residuals = self._motion_step_jacobians(q, x_top, params)
         return 2 * jnp.einsum("tri,trj->tij", jac, jac), 2 * jnp.einsum("tri,tr->ti", jac, residuals)
 
@@ -217,7 +217,7 @@ class PlannerLevels:
                 Level(
                     self.motion_objective,
                     BandedHessian(
-                        self.motion_blocks,
+                        functools.partial(self.motion_blocks, contact_rows=options.contact_rows),
                         dense=options.motion_solver == "dense",
                         newton_terms=functools.partial(self.motion_newton_terms, contact_rows=options.contact_rows),
                         exact_newton=options.motion_hessian == "exact",

@@ -249,5 +249,10 @@ def limit_residuals(arrays: ProblemArrays, q, w: Weights):
     return joint_limit_residuals(q, arrays.q_min.astype(q.dtype), arrays.q_max.astype(q.dtype), w.limits_smoothing)
 
 
+def weighted_limit_residuals(arrays: ProblemArrays, q, w: Weights):
+    """The joint-limit residuals whose sum of squares is the motion level's limit term at one step."""
+    return jnp.sqrt(w.limits) * limit_residuals(arrays, q, w)
+
+
 def limits(arrays: ProblemArrays, q, w: Weights):
     return joint_limits(q, arrays.q_min.astype(q.dtype), arrays.q_max.astype(q.dtype), w.limits_smoothing)
