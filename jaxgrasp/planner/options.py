@@ -97,10 +97,10 @@ class PlanOptions:
     # penalties stay active at the minimum) or "exact" (the exact Hessian where it is positive definite, else
     # Gauss-Newton's: about half the steps at about 1.8 times the cost each; docs/method.md)
     motion_hessian: str = "gauss_newton"
-    # motion level's Gauss-Newton Jacobian: 0 = every collision residual's row (jacfwd through all pairs); k > 0 =
-    # only the rows of the residuals above zero, k per step at a time (`planner.contacts`), the same blocks. 64: a
-    # 32-step UR5 round's Gauss-Newton terms in 1.7 against 4.8 ms on a CPU; 1024 H100 starts in 0.95 of the time
-    # with half the memory (benchmarks/RESULTS.md)
+    # motion level's Gauss-Newton Jacobian and exact blocks: 0 = through every collision residual (jacfwd, forward
+    # over reverse); k > 0 = only the residuals above zero, k per step at a time (`planner.contacts`), the same
+    # blocks. 64: a 32-step UR5 round's Gauss-Newton terms in 1.7 against 4.8 ms on a CPU; 1024 H100 starts in 0.95
+    # of the time with half the memory, and 0.88 again with the exact blocks from the contacts (benchmarks/RESULTS.md)
     contact_rows: int = 64
     # starts solved together: "nested" (vmapped loops, lockstep), "flat" (one loop), or "auto": nested for a group
     # of up to 16 starts, flat for more (planner.solve.group_loop)
