@@ -108,12 +108,14 @@ def contact_newton_terms(
         pair = jnp.concatenate([p[i_a], p[i_b]], axis=1)
         j_pair = jnp.concatenate([jac[i_a], jac[i_b]], axis=1)  # (rows, 6, dof)
         args = (pair, radius[i_a], radius[i_b], on_table[index])
-        g = jax.vmap(jax.grad(row_residual))(*args)
+        if exact:  # the gradient as the primal of its own Jacobian: one pass for both
+            gradient_twice = lambda *row: (jax.grad(row_residual)(*row),) * 2  # noqa: E731
+            h, g = jax.vmap(jax.jacfwd(gradient_twice, has_aux=True))(*args)
+        else:
+            g = jax.vmap(jax.grad(row_residual))(*args)
         j = jnp.where(filled[:, None], jnp.einsum("ki,kij->kj", g, j_pair), 0.0)
         if not exact:
             return j, None, None
-        h = jax.vmap(jax.hessian(row_residual))(*args)
-        r = jnp.where(filled, r, 0.0)
         curvature = jnp.einsum("k,kai,kab,kbj->ij", r, j_pair, h, j_pair)
         lam = jnp.zeros_like(p).at[i_a].add(r[:, None] * g[:, :3]).at[i_b].add(r[:, None] * g[:, 3:])
         return j, curvature, lam
@@ -131,11 +133,11 @@ def contact_newton_terms(
         filled = c * rows + jnp.arange(rows) < count[:, None]
         r = jnp.where(filled, jnp.take_along_axis(residuals, index, axis=1), 0.0)
         j, curvature, lam = jax.vmap(step_rows)(p, jac, index, r, filled)
-        blocks, gradient, lam_sum = acc
-        blocks = blocks + 2 * jnp.einsum("tki,tkj->tij", j, j)
-        if exact:
-            blocks, lam_sum = blocks + 2 * curvature, lam_sum + lam
-        return blocks, gradient + 2 * jnp.einsum("tki,tk->ti", j, r), lam_sum
+        blocks = acc[0] + 2 * jnp.einsum("tki,tkj->tij", j, j)
+        gradient = acc[1] + 2 * jnp.einsum("tki,tk->ti", j, r)
+        if not exact:
+            return blocks, gradient
+        return blocks + 2 * curvature, gradient, acc[2] + lam  # the centres' weights, for their curvature in q
 
     limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
     if exact:
@@ -143,12 +145,13 @@ def contact_newton_terms(
         limit_blocks = jax.vmap(jax.hessian(limit_sum))(q)
     else:
         limit_blocks = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j)
-    start = limit_blocks, 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r), jnp.zeros_like(p)
-    blocks, gradient, lam = jax.lax.fori_loop(0, (jnp.max(count) + rows - 1) // rows, chunk, start)
-    if exact:
-        weighed = lambda q_i, t, lam_i: jnp.vdot(lam_i[:moving], moving_points(q_i, t))  # noqa: E731
-        blocks = blocks + 2 * jax.vmap(jax.hessian(weighed))(q, steps, lam)
-    return blocks, gradient
+    start = (limit_blocks, 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r)) + ((jnp.zeros_like(p),) if exact else ())
+    out = jax.lax.fori_loop(0, (jnp.max(count) + rows - 1) // rows, chunk, start)
+    if not exact:
+        return out
+    blocks, gradient, lam = out
+    weighed = lambda q_i, t, lam_i: jnp.vdot(lam_i[:moving], moving_points(q_i, t))  # noqa: E731
+    return blocks + 2 * jax.vmap(jax.hessian(weighed))(q, steps, lam), gradient
 
 
 def _limit_rows(arrays, w, q_i):
