@@ -128,8 +128,13 @@ class MultilevelProblem:
             return value_fn, system, hessian.initial_memory(x0), predicts
 
         def system(x, lowers):
-            lin = linearised(x, lowers)
-            g, d = hessian.newton_system(level.objective, lin, x, lowers, uppers, params, **curvature(x, lowers, lin))
+            # The scopes name the parts of the system in a profile (benchmarks/profile_starts.py).
+            with jax.named_scope("level_sensitivities"):
+                lin = linearised(x, lowers)
+            with jax.named_scope("level_curvature"):
+                extra = curvature(x, lowers, lin)
+            with jax.named_scope("level_newton_system"):
+                g, d = hessian.newton_system(level.objective, lin, x, lowers, uppers, params, **extra)
             return (g, d, lin(d)) if predicts else (g, d)
 
         return value_fn, system, None, predicts
@@ -139,9 +144,10 @@ class MultilevelProblem:
         level's `max_steps`). Returns (x_k, lowers, stats)."""
         level = self.levels[k]
         value_fn, system, memory0, predicts = self.newton_functions(k, x0, uppers, params, tols)
-        x, lowers, stats = newton_minimize(
-            value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit, predicts
-        )
+        with jax.named_scope(f"level_solve_{level.name or k}"):  # a profile attributes the kernels to it
+            x, lowers, stats = newton_minimize(
+                value_fn, system, x0, lowers_warm, tols[k], level.options, memory0, step_limit, predicts
+            )
         if k > 0 and not level.uses_lower:
             lowers, report = self.solve_below(k, x, lowers, uppers, params, tols)
             status = jnp.where(

@@ -143,8 +143,10 @@ class DenseHessian:
     ):
         """Gradient and direction; `lower_tangent(dx)` gives d(lower solutions) along dx (None: no lowers), and
         `curvature` (None: nothing) is added to the approximate Hessian (the lower maps' tensor terms)."""
-        g, h = self.newton_matrix(objective, lower_tangent, x, lowers, uppers, params)
-        return g, self.direction(h if curvature is None else h + curvature, g)
+        with jax.named_scope("level_newton_matrix"):  # the scopes name the parts in a profile
+            g, h = self.newton_matrix(objective, lower_tangent, x, lowers, uppers, params)
+        with jax.named_scope("level_direction"):
+            return g, self.direction(h if curvature is None else h + curvature, g)
 
     def newton_matrix(self, objective: Objective, lower_tangent: LowerTangent | None, x, lowers, uppers, params):
         """Gradient and the approximate Hessian J^T (d^2 O / dz^2) J itself (not yet made positive definite)."""
@@ -274,18 +276,21 @@ class BandedHessian:
     def newton_system(self, objective, lower_tangent, x, lowers, uppers, params):
         assert lower_tangent is None, "BandedHessian is for a level with no levels below it"
         exact = self.exact_newton
-        if self.newton_terms is None:
-            g, b = jax.grad(objective)(x, lowers, uppers, params), self.blocks(x, uppers, params, exact)
-        else:
-            g, b = self.newton_terms(x, uppers, params, exact)
-        factor = self._factor(self._damped(b))
-        if exact:  # static
-            factor = jax.lax.cond(
-                _finite(factor),
-                lambda: factor,
-                lambda: self._factor(self._damped(self.blocks(x, uppers, params, False))),
-            )
-        return g, -self._solve(factor, g)
+        with jax.named_scope("level_blocks"):  # the scopes name the parts in a profile (benchmarks/profile_starts.py)
+            if self.newton_terms is None:
+                g, b = jax.grad(objective)(x, lowers, uppers, params), self.blocks(x, uppers, params, exact)
+            else:
+                g, b = self.newton_terms(x, uppers, params, exact)
+        with jax.named_scope("level_factor"):
+            factor = self._factor(self._damped(b))
+            if exact:  # static
+                factor = jax.lax.cond(
+                    _finite(factor),
+                    lambda: factor,
+                    lambda: self._factor(self._damped(self.blocks(x, uppers, params, False))),
+                )
+        with jax.named_scope("level_solve"):
+            return g, -self._solve(factor, g)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
         grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
@@ -297,16 +302,20 @@ class BandedHessian:
         """H^-1 rhs with H the exact Hessian from the blocks (their positive semi-definite version where it is not
         positive definite)."""
         # The factors only serve the solves inside `custom_linear_solve`, whose derivatives come from the matvec.
-        exact = self.blocks(x, uppers, params, True)
-        exact_factor = self._factor(jax.lax.stop_gradient(exact))
+        with jax.named_scope("level_exact_blocks"):  # the scopes name the parts in a profile
+            exact = self.blocks(x, uppers, params, True)
+        with jax.named_scope("level_exact_factor"):
+            exact_factor = self._factor(jax.lax.stop_gradient(exact))
 
         def positive_semidefinite():
-            b = self._damped(self.blocks(x, uppers, params, False))
-            return b, self._factor(jax.lax.stop_gradient(b))
+            with jax.named_scope("level_fallback_factor"):
+                b = self._damped(self.blocks(x, uppers, params, False))
+                return b, self._factor(jax.lax.stop_gradient(b))
 
         # At a minimum the exact Hessian is positive definite; where the level stopped short of one (an iteration
         # cap, a saddle) its Cholesky factor is NaN, and the sensitivities fall back to the Newton blocks.
         b, factor = jax.lax.cond(_finite(exact_factor), lambda: (exact, exact_factor), positive_semidefinite)
-        return jax.lax.custom_linear_solve(
-            lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: self._solve(factor, r), symmetric=True
-        )
+        with jax.named_scope("level_exact_solve"):
+            return jax.lax.custom_linear_solve(
+                lambda v: banded_matvec(b, v), rhs, solve=lambda _, r: self._solve(factor, r), symmetric=True
+            )

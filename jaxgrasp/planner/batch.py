@@ -176,9 +176,21 @@ def starts_memory(
 ) -> dict[str, int]:
     """Bytes per device that XLA's buffer assignment gives `solve_starts`' program (compiled if not yet), as
     `memory.program_sizes` reads them."""
+    return program_sizes(_starts_program(problem, starts, devices, chunk))
+
+
+def program_text(
+    problem: PlanningProblem, starts: int, devices: list | None = None, chunk: int | None | str = "auto"
+) -> str:
+    """The optimized HLO of `solve_starts`' program (compiled if not yet): each instruction's `op_name` is the
+    JAX name stack it came from, which a profile's kernels are attributed by."""
+    return _starts_program(problem, starts, devices, chunk).as_text()
+
+
+def _starts_program(problem: PlanningProblem, starts: int, devices, chunk):
     devices, chunk = _devices_and_chunk(starts, devices, chunk)
     guesses, offsets = problem.start_guesses(starts)
-    return program_sizes(_program(problem, None, devices, chunk, _cold(problem, guesses, offsets))[0])
+    return _program(problem, None, devices, chunk, _cold(problem, guesses, offsets))[0]
 
 
 def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, *starts):
