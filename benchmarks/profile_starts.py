@@ -51,6 +51,11 @@ def device_events(trace_dir: Path) -> list[dict]:
     return [e for e in events if e.get("ph") == "X" and "hlo_op" in e.get("args", {})]
 
 
+def _hlo_op(event: dict) -> str:
+    """The HLO instruction an event ran (a GPU kernel without the `hlo_op` argument is named after it)."""
+    return event.get("args", {}).get("hlo_op", event["name"])
+
+
 def busy_seconds(events: list[dict]) -> float:
     """Length of the union of the events' intervals (kernels on several streams overlap)."""
     spans = sorted((e["ts"], e["ts"] + e["dur"]) for e in events)
@@ -83,7 +88,8 @@ def op_names(hlo_text: str) -> dict[str, str]:
     for name, called in calls.items():
         if name not in own and called in roots:
             own[name] = roots[called]
-    return own
+    # A GPU kernel is named after its fusion with the dots as underscores (`input_scatter_fusion_154`).
+    return {**{name.replace(".", "_"): op for name, op in own.items()}, **own}
 
 
 def self_seconds(events: list[dict]) -> list[float]:
@@ -123,8 +129,7 @@ def scope_times(events: list[dict], names: dict[str, str]) -> tuple[dict, dict]:
     coarse = collections.defaultdict(lambda: [0, 0.0])
     fine = collections.defaultdict(lambda: [0, 0.0])
     for e, seconds in zip(events, self_seconds(events), strict=True):
-        op = e.get("args", {}).get("hlo_op", e["name"])
-        top, detail = scope_of(names.get(op, ""))
+        top, detail = scope_of(names.get(_hlo_op(e), ""))
         for table, key in ((coarse, top), (fine, detail)):
             table[key][0] += 1
             table[key][1] += seconds
@@ -136,13 +141,14 @@ def _rows(table: dict, top: int | None = None) -> list[list]:
     return rows if top is None else rows[:top]
 
 
-def profile(problem, k: int, top: int) -> dict:
+def profile(problem, k: int, top: int, out_dir: Path | None = None) -> dict:
     import jax
 
     from jaxgrasp.planner.batch import program_text, solve_starts
 
     first = solve_starts(problem, k)  # compiles
-    names = op_names(program_text(problem, k))
+    text = program_text(problem, k)
+    names = op_names(text)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
@@ -154,6 +160,14 @@ def profile(problem, k: int, top: int) -> dict:
         per_name[e["name"]][0] += 1
         per_name[e["name"]][1] += seconds
     coarse, fine = scope_times(events, names)
+    if out_dir is not None:  # what the attribution read, to redo it elsewhere
+        (out_dir / f"program_K{k}.hlo.txt.gz").write_bytes(gzip.compress(text.encode()))
+        kernels = collections.Counter(_hlo_op(e) for e in events)
+        (out_dir / f"kernels_K{k}.json").write_text(
+            json.dumps(
+                {"per_kernel": _rows(per_name), "hlo_ops": kernels, "args_sample": [e.get("args") for e in events[:20]]}
+            )
+        )
     iterations = int(out.iterations.max())
     return dict(
         K=k,
@@ -170,7 +184,7 @@ def profile(problem, k: int, top: int) -> dict:
         costliest=_rows(per_name, top),
         scopes=_rows(coarse),
         scope_details=_rows(fine, 4 * top),
-        unattributed_kernels=sum(1 for e in events if e.get("args", {}).get("hlo_op", e["name"]) not in names),
+        unattributed_kernels=sum(1 for e in events if _hlo_op(e) not in names),
     )
 
 
@@ -194,6 +208,9 @@ def main() -> None:
     )
     parser.add_argument("--top", type=int, default=8, help="kernels listed per run")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
+    parser.add_argument(
+        "--dump", type=Path, default=None, help="write each program's HLO text and kernel counts into this folder"
+    )
     args = parser.parse_args()
     import jax
 
@@ -219,7 +236,7 @@ def main() -> None:
         )
         problem = bench_problem(scene, settings)
         for k in args.starts:
-            row = dict(line_search_trials=m, motion_solver=solver, **profile(problem, k, args.top))
+            row = dict(line_search_trials=m, motion_solver=solver, **profile(problem, k, args.top, args.dump))
             rows.append(row)
             print(
                 f"m={m} {solver} K={k}: solve {row['solve_s']:.3f} s (compile {row['compile_s']:.1f} s), device busy "
