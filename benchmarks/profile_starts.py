@@ -51,9 +51,14 @@ def device_events(trace_dir: Path) -> list[dict]:
     return [e for e in events if e.get("ph") == "X" and "hlo_op" in e.get("args", {})]
 
 
-def _hlo_op(event: dict) -> str:
-    """The HLO instruction an event ran (a GPU kernel without the `hlo_op` argument is named after it)."""
-    return event.get("args", {}).get("hlo_op", event["name"])
+def _op_name(event: dict, names: dict[str, str]) -> str | None:
+    """The name stack of the HLO instruction an event ran: its own `name` argument where the trace gives one, else
+    looked up by its `hlo_op` argument, else by the kernel's name (kernels inside a command buffer, a CUDA graph,
+    carry only the buffer's `hlo_op`)."""
+    args = event.get("args", {})
+    if "/" in args.get("name", ""):
+        return args["name"]
+    return names.get(args.get("hlo_op", "")) or names.get(event["name"])
 
 
 def busy_seconds(events: list[dict]) -> float:
@@ -129,7 +134,7 @@ def scope_times(events: list[dict], names: dict[str, str]) -> tuple[dict, dict]:
     coarse = collections.defaultdict(lambda: [0, 0.0])
     fine = collections.defaultdict(lambda: [0, 0.0])
     for e, seconds in zip(events, self_seconds(events), strict=True):
-        top, detail = scope_of(names.get(_hlo_op(e), ""))
+        top, detail = scope_of(_op_name(e, names) or "")
         for table, key in ((coarse, top), (fine, detail)):
             table[key][0] += 1
             table[key][1] += seconds
@@ -162,7 +167,7 @@ def profile(problem, k: int, top: int, out_dir: Path | None = None) -> dict:
     coarse, fine = scope_times(events, names)
     if out_dir is not None:  # what the attribution read, to redo it elsewhere
         (out_dir / f"program_K{k}.hlo.txt.gz").write_bytes(gzip.compress(text.encode()))
-        kernels = collections.Counter(_hlo_op(e) for e in events)
+        kernels = collections.Counter(e.get("args", {}).get("hlo_op", e["name"]) for e in events)
         (out_dir / f"kernels_K{k}.json").write_text(
             json.dumps(
                 {"per_kernel": _rows(per_name), "hlo_ops": kernels, "args_sample": [e.get("args") for e in events[:20]]}
@@ -184,7 +189,7 @@ def profile(problem, k: int, top: int, out_dir: Path | None = None) -> dict:
         costliest=_rows(per_name, top),
         scopes=_rows(coarse),
         scope_details=_rows(fine, 4 * top),
-        unattributed_kernels=sum(1 for e in events if _hlo_op(e) not in names),
+        unattributed_kernels=sum(1 for e in events if _op_name(e, names) is None),
     )
 
 
