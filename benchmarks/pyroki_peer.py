@@ -76,7 +76,7 @@ def peer_model(problem: PlanningProblem) -> PeerModel:
     coll = RobotCollision.from_sphere_decomposition(decomposition, urdf)
     order = np.array(order)
     rank = np.argsort(order)  # jaxgrasp sphere index -> PyRoki sphere index
-    pairs = rank[np.asarray(ours.self_pairs)]
+    pairs = rank[ours.self_pair_index]
     coll = jdc.replace(coll, active_idx_i=tuple(pairs[:, 0].tolist()), active_idx_j=tuple(pairs[:, 1].tolist()))
     arrays = problem.arrays
     home = np.asarray(arrays.q_home)

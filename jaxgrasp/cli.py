@@ -18,7 +18,7 @@ def _info(args) -> int:
     robot = load_robot(args.robot)
     print(
         f"robot {robot.name}: {len(robot.arms)} arm(s), {robot.dof} planning joints, "
-        f"{robot.num_spheres} collision spheres, {int(robot.self_pairs.shape[0])} self-collision pairs"
+        f"{robot.num_spheres} collision spheres, {len(robot.self_pairs)} self-collision pairs"
     )
     for arm in robot.arms:
         base = ", ".join(f"{x:+.3f}" for x in arm.base)

@@ -179,7 +179,7 @@ def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
     """A configuration where some pairs of the group lie inside the margin, but none right at a kink."""
     robot = problem.robot
     arm_of = np.asarray(problem.arrays.sphere_arm)
-    pairs = np.asarray(robot.self_pairs)
+    pairs = robot.self_pair_index
     cross = arm_of[pairs[:, 0]] != arm_of[pairs[:, 1]]
     clear = jax.jit(lambda q: _clearance_group(problem, group, q, step, problem.x_top_init), static_argnums=())
     for _ in range(tries):
@@ -191,6 +191,41 @@ def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
         if inside.any() and not (a & (np.abs(c - margin) < 1e-4)).any():
             return q
     raise AssertionError("no configuration with active pairs found")
+
+
+def test_a_keyframe_counts_its_arms_pairs_alone_as_the_masked_scene_did(handover):
+    """The keyframes' IK level computes only its arm's pairs (`clearances_at(arm=...)`): at a wide margin each
+    keyframe's term is that of every pair of the step with the arm's spheres in it (both, for self pairs) and no
+    carried-block pair, and `keyframe_collisions` gives each keyframe's in the layout's order."""
+    problem = handover
+    arrays, layout, robot = problem.arrays, problem.layout, problem.robot
+    wide = dataclasses.replace(problem.weights, collision_margin=jnp.asarray(0.08))
+    arm_of = np.asarray(arrays.sphere_arm)
+    s_obs, s_tab, s_rb, *_ = terms._group_index(layout)
+    pairs = robot.self_pair_index
+    rng = np.random.default_rng(7)
+    x_pose = home_pose(layout, arrays) + jnp.asarray(rng.uniform(-0.5, 0.5, layout.pose_size))
+    q_kf = terms.keyframe_configurations(layout, arrays, x_pose)
+    grasps, h_rot, h_pos = terms.split_top(layout, arrays, problem.x_top_init)
+    assert {k.arm for k in layout.keyframes} == {0, 1}
+    expected = []
+    for q, k in zip(q_kf, layout.keyframes, strict=True):
+        mine = arm_of == k.arm
+        both = mine[pairs[:, 0]] & mine[pairs[:, 1]]
+        masks = {0: mine[s_obs][:, None], 1: mine[s_tab], 2: mine[s_rb][:, None], 6: both}
+        every = terms.step_clearances(robot, layout, arrays, q, k.step, grasps, h_rot, h_pos)
+        masked = sum(
+            penetration_penalty(every[g][0], wide.collision_margin, every[g][1] & mask) for g, mask in masks.items()
+        )
+        centres, block_centres = terms.step_points(robot, arrays, q, k.step, grasps, h_rot, h_pos)
+        own = terms.clearances_at(robot, layout, arrays, centres, block_centres, k.step, arm=k.arm)
+        assert sum(int(np.size(c)) for c, _ in own) < sum(int(np.size(c)) for c, _ in every)
+        alone = sum(penetration_penalty(c, wide.collision_margin, a) for c, a in own)
+        assert float(masked) > 0
+        np.testing.assert_allclose(alone, masked, rtol=1e-12)
+        expected.append(wide.collision * masked)
+    per_keyframe = problem.levels.keyframe_collisions(x_pose, problem.x_top_init, (arrays, wide))
+    np.testing.assert_allclose(per_keyframe, np.array(expected), rtol=1e-12)
 
 
 @pytest.mark.parametrize("smoothing", [0.0, 0.02])

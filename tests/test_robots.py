@@ -102,7 +102,7 @@ def test_every_arm_has_spheres_and_self_pairs_skip_neighbours(name):
         assert len(robot.spheres_of_bodies(arm.gripper_bodies)) > 0
         # every moving body of the arm carries at least one sphere
         assert set(arm.chain_bodies) <= set(robot.sphere_body)
-    pairs = np.asarray(robot.self_pairs)
+    pairs = robot.self_pair_index
     assert pairs.ndim == 2 and pairs.shape[1] == 2 and len(pairs) > 0
     assert np.all(pairs[:, 0] < pairs[:, 1])
     assert len({tuple(p) for p in pairs}) == len(pairs)

@@ -34,7 +34,7 @@ def pair_table(robot, layout: Layout, arrays: ProblemArrays) -> tuple[np.ndarray
     s_obs, s_tab, s_rb, b_rb, first, second = terms._group_index(layout)
     block = block0 + np.arange(num_blocks * kb).reshape(num_blocks, kb)
     obstacle = obstacle0 + np.arange(o)
-    self_pairs = np.asarray(robot.self_pairs)
+    self_pairs = robot.self_pair_index
     groups = [
         np.broadcast_arrays(s_obs[:, None], obstacle[None]),
         np.broadcast_arrays(s_tab, table),

@@ -236,9 +236,7 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
                 if step >= scene.tasks[t].place_step:
                     rot, pos = matrix_from_quat(scene.tasks[t].place_quat), scene.tasks[t].place_position
             block_rot[step, b], block_pos[step, b] = rot, pos
-    sphere_arm = np.full(robot.num_spheres, -1, np.int32)
-    for a, arm in enumerate(robot.arms):
-        sphere_arm[robot.spheres_of_bodies(arm.chain_bodies)] = a
+    sphere_arm = robot.sphere_arm
     robot_block_active = np.ones((T, robot.num_spheres, num_blocks), bool)
     # Spheres whose height no joint can change (the UR5 shoulder turns about the vertical) keep a constant
     # table clearance: a table term for them would be a constant cost, so they get none.

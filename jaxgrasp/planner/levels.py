@@ -162,10 +162,10 @@ class PlannerLevels:
         grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
         arms = jnp.asarray([k.arm for k in layout.keyframes])
         steps = jnp.asarray([k.step for k in layout.keyframes])
-        sphere_masks = arrays.sphere_arm[None, :] == arms[:, None]
+        # Each keyframe through its arm's pairs alone (`terms.clearances_at`); one batch, so one copy in the program.
         return jax.vmap(
-            lambda q, s, m: terms.step_collision(robot, layout, arrays, q, s, grasps, h_rot, h_pos, w, sphere_mask=m)
-        )(q_kf, steps, sphere_masks)
+            lambda q, s, a: terms.step_collision(robot, layout, arrays, q, s, grasps, h_rot, h_pos, w, arm=a)
+        )(q_kf, steps, arms)
 
     def pose_objective(self, x_pose, lowers, uppers, params):
         (x_top,) = uppers

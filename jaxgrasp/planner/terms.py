@@ -117,6 +117,36 @@ def _group_index(layout: Layout) -> tuple[np.ndarray, ...]:
     return obstacle, table, robot_block[:, 0], robot_block[:, 1], block_block[:, 0], block_block[:, 1]
 
 
+def _arm_tables(robot: Robot, layout: Layout) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """For the robot-obstacle, robot-table, robot-block and self groups: `(arms, L)` rows of the group whose spheres
+    (both, for self pairs) are on each arm, padded to the longest arm's count with row 0, and `(arms, L)` flags of
+    the rows that are real."""
+    sphere_arm = robot.sphere_arm
+    s_obs, s_tab, s_rb, *_ = _group_index(layout)
+    pairs = robot.self_pair_index
+    arms = np.arange(len(robot.arms))[:, None]
+    owned = [
+        sphere_arm[s_obs] == arms,
+        sphere_arm[s_tab] == arms,
+        sphere_arm[s_rb] == arms,
+        (sphere_arm[pairs[:, 0]] == arms) & (sphere_arm[pairs[:, 1]] == arms),
+    ]
+    tables = []
+    for mine in owned:
+        width = int(mine.sum(axis=1).max(initial=0))
+        rows, real = np.zeros((len(robot.arms), width), np.int32), np.zeros((len(robot.arms), width), bool)
+        for a in range(len(robot.arms)):
+            (own,) = np.nonzero(mine[a])
+            rows[a, : len(own)], real[a, : len(own)] = own, True
+        tables.append((rows, real))
+    return tuple(tables)
+
+
+def _arm_rows(robot: Robot, layout: Layout, arm):
+    """Per robot group (obstacle, table, block, self): the rows that are `arm`'s (may be traced), and their flags."""
+    return [(jnp.asarray(rows)[arm], jnp.asarray(real)[arm]) for rows, real in _arm_tables(robot, layout)]
+
+
 def step_points(robot: Robot, arrays: ProblemArrays, q, step, grasps, h_rot, h_pos) -> tuple[jax.Array, jax.Array]:
     """The sphere centres that move with q at one step: the robot's `(S, 3)` and the blocks' `(B, kb, 3)`."""
     r_tcp, p_tcp, centres = tcp_and_spheres(robot, q)
@@ -134,8 +164,15 @@ def step_clearances(robot: Robot, layout: Layout, arrays: ProblemArrays, q, step
     return clearances_at(robot, layout, arrays, centres, block_centres, step)
 
 
-def clearances_at(robot: Robot, layout: Layout, arrays: ProblemArrays, centres, block_centres, step):
-    """`step_clearances` from the step's moving sphere centres (`step_points`)."""
+def clearances_at(robot: Robot, layout: Layout, arrays: ProblemArrays, centres, block_centres, step, arm=None):
+    """`step_clearances` from the step's moving sphere centres (`step_points`).
+
+    `arm` (an arm's index, may be traced; None: every group): only the pairs that arm's spheres take part in, the
+    arm against obstacles, the table, the blocks and itself, computed for its spheres alone (padded to the arm with
+    the most, the padding inactive). The keyframes' IK level counts no other pair (the holders of carried blocks
+    are not known there), and a dual-arm scene's other groups are most of the pairs (benchmarks/RESULTS.md,
+    session 37).
+    """
     dtype = centres.dtype
     radii = robot.sphere_radius.astype(dtype)
     block_radii = arrays.block_sphere_radius.astype(dtype)
@@ -144,19 +181,36 @@ def clearances_at(robot: Robot, layout: Layout, arrays: ProblemArrays, centres, 
     obs_c, obs_r = arrays.obstacles[:, :3].astype(dtype), arrays.obstacles[:, 3].astype(dtype)
     table = arrays.table_height.astype(dtype)
     s_obs, s_tab, s_rb, b_rb, first, second = _group_index(layout)
+    i, j = robot.self_pair_index.T
+    ones = [np.ones(len(index), bool) for index in (s_obs, s_tab, s_rb, i)]  # rows that exist
+    if arm is not None:  # the arm's rows of each robot group, padded to one length for every arm
+        rows, ones = zip(*_arm_rows(robot, layout, arm), strict=True)
+        take = lambda index, group: jnp.asarray(index)[rows[group]]  # noqa: E731
+        s_obs, s_tab, s_rb, b_rb, i, j = (
+            take(s_obs, 0),
+            take(s_tab, 1),
+            take(s_rb, 2),
+            take(b_rb, 2),
+            take(i, 3),
+            take(j, 3),
+        )
     pairs = []
     # robot - obstacles (moving spheres), robot - table
     pairs.append(
         (
             sphere_clearance(centres[s_obs][:, None], radii[s_obs][:, None], obs_c[None], obs_r[None]),
-            jnp.ones((s_obs.shape[0], obs_r.shape[0]), bool),
+            ones[0][:, None] & jnp.ones((1, obs_r.shape[0]), bool),
         )
     )
-    table_active = arrays.robot_table_active[step][s_tab] & arrays.has_table
+    table_active = arrays.robot_table_active[step][s_tab] & arrays.has_table & ones[1]
     pairs.append((plane_clearance(centres[s_tab], radii[s_tab], table), table_active))
     # robot - blocks (the holding gripper excluded around its contact)
     rb = sphere_clearance(centres[s_rb][:, None], radii[s_rb][:, None], block_centres[b_rb], block_radii[b_rb])
-    pairs.append((rb, arrays.robot_block_active[step][s_rb, b_rb][:, None] & valid[b_rb]))
+    pairs.append((rb, (arrays.robot_block_active[step][s_rb, b_rb] & ones[2])[:, None] & valid[b_rb]))
+    # robot self-collision (includes arm - arm)
+    self_pairs = (sphere_clearance(centres[i], radii[i], centres[j], radii[j]), jnp.asarray(ones[3]))
+    if arm is not None:
+        return [*pairs, self_pairs]
     # carried blocks - obstacles, table, other blocks
     bo = sphere_clearance(block_centres[:, :, None], block_radii[:, :, None], obs_c[None, None], obs_r[None, None])
     pairs.append((bo, (block_moving[:, None] & valid)[:, :, None] & jnp.ones_like(bo, bool)))
@@ -174,27 +228,24 @@ def clearances_at(robot: Robot, layout: Layout, arrays: ProblemArrays, centres, 
         & valid[second][:, None]
     )
     pairs.append((bb, bb_active))
-    # robot self-collision (includes arm - arm)
-    i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
-    pairs.append((sphere_clearance(centres[i], radii[i], centres[j], radii[j]), jnp.ones(i.shape, bool)))
+    pairs.append(self_pairs)
     return pairs
 
 
-def step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None) -> jax.Array:
-    """Collision residuals r at one step, flattened: O_collision = sum r^2, r = sqrt(w) max(0, margin - d) unsmoothed.
+def step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights, arm=None) -> jax.Array:
+    """Collision residuals r at one step, flattened: O_collision = sum r^2, r = sqrt(w) max(0, margin - d) unsmoothed;
+    `arm` as in `clearances_at`.
 
     The least-squares form gives the Gauss-Newton Hessian 2 J^T J that the motion level's Newton uses.
     """
     centres, block_centres = step_points(robot, arrays, q, step, grasps, h_rot, h_pos)
-    return step_residuals_at(robot, layout, arrays, centres, block_centres, step, w, sphere_mask)
+    return step_residuals_at(robot, layout, arrays, centres, block_centres, step, w, arm)
 
 
-def step_residuals_at(robot, layout, arrays, centres, block_centres, step, w: Weights, sphere_mask=None) -> jax.Array:
+def step_residuals_at(robot, layout, arrays, centres, block_centres, step, w: Weights, arm=None) -> jax.Array:
     """`step_residuals` from the step's moving sphere centres (`step_points`)."""
     out = []
-    for k, (clearance, active) in enumerate(clearances_at(robot, layout, arrays, centres, block_centres, step)):
-        if sphere_mask is not None:
-            active = active & _robot_mask(k, sphere_mask, robot, layout, clearance.shape)
+    for clearance, active in clearances_at(robot, layout, arrays, centres, block_centres, step, arm):
         residual = penetration_residual(clearance, w.collision_margin, w.collision_smoothing)
         out.append(jnp.where(active, residual, 0.0).ravel())
     return jnp.sqrt(w.collision) * jnp.concatenate(out)
@@ -213,24 +264,10 @@ def step_collision_groups(robot, layout, arrays, q, step, grasps, h_rot, h_pos, 
     )
 
 
-def step_collision(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights, sphere_mask=None):
-    """O_collision at one step: sum of B-_margin(d) (objectives.collision) over the active sphere pairs."""
-    return jnp.sum(jnp.square(step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w, sphere_mask)))
-
-
-def _robot_mask(k, sphere_mask, robot, layout: Layout, shape):
-    """Restrict pair groups to the given robot spheres (mid level: one arm alone, no carried blocks)."""
-    s_obs, s_tab, s_rb, *_ = _group_index(layout)
-    if k == 0:
-        return sphere_mask[s_obs][:, None]
-    if k == 1:
-        return sphere_mask[s_tab]
-    if k == 2:
-        return sphere_mask[s_rb][:, None]
-    if k == 6:
-        i, j = robot.self_pairs[:, 0], robot.self_pairs[:, 1]
-        return sphere_mask[i] & sphere_mask[j]
-    return jnp.zeros(shape, bool)  # carried-block groups: their holders are not known at this level
+def step_collision(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w: Weights, arm=None):
+    """O_collision at one step: sum of B-_margin(d) (objectives.collision) over the active sphere pairs (`arm` as
+    in `clearances_at`)."""
+    return jnp.sum(jnp.square(step_residuals(robot, layout, arrays, q, step, grasps, h_rot, h_pos, w, arm)))
 
 
 def min_clearance(robot, layout, arrays, q, step, grasps, h_rot, h_pos):

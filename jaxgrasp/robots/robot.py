@@ -71,11 +71,12 @@ class Robot:
     q_max: jax.Array  # (dof,)
     sphere_local: jax.Array  # (S, 3) sphere centres in their body frames
     sphere_radius: jax.Array  # (S,)
-    self_pairs: jax.Array  # (P, 2) int: sphere pairs checked for self-collision
     name: str = dataclasses.field(metadata=dict(static=True))
     arms: tuple[Arm, ...] = dataclasses.field(metadata=dict(static=True))
     body_names: tuple[str, ...] = dataclasses.field(metadata=dict(static=True))
     sphere_body: tuple[int, ...] = dataclasses.field(metadata=dict(static=True))
+    # Sphere pairs (i, j) checked for self-collision; static, so that the planner can take subsets while tracing.
+    self_pairs: tuple[tuple[int, int], ...] = dataclasses.field(metadata=dict(static=True))
     tree: KinematicTree = dataclasses.field(metadata=dict(static=True))
 
     @property
@@ -85,6 +86,19 @@ class Robot:
     @property
     def arm_names(self) -> tuple[str, ...]:
         return tuple(arm.name for arm in self.arms)
+
+    @property
+    def self_pair_index(self) -> np.ndarray:
+        """The self-collision pairs as a `(P, 2)` int array."""
+        return np.asarray(self.self_pairs, np.int32).reshape(-1, 2)
+
+    @property
+    def sphere_arm(self) -> np.ndarray:
+        """`(S,)` index of the arm whose chain carries each sphere, -1 for the fixed ones."""
+        owner = np.full(self.num_spheres, -1, np.int32)
+        for a, arm in enumerate(self.arms):
+            owner[self.spheres_of_bodies(arm.chain_bodies)] = a
+        return owner
 
     @property
     def num_spheres(self) -> int:
@@ -334,12 +348,12 @@ def robot_from_mjmodel(
         q_max=jnp.asarray(np.array(q_max)),
         sphere_local=jnp.asarray(sphere_local),
         sphere_radius=jnp.asarray(sphere_radius),
-        self_pairs=jnp.asarray(np.array(pairs, dtype=np.int32).reshape(-1, 2)),
         name=name,
         arms=tuple(arms),
         body_names=tuple(
             mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in range(model.nbody)
         ),
         sphere_body=sphere_body,
+        self_pairs=tuple((int(i), int(j)) for i, j in pairs),
         tree=tree,
     )
