@@ -178,7 +178,7 @@ def test_robot_groups_hold_only_pairs_some_step_lets_count_and_count_as_all_pair
 def _find_active(problem, group, step, margin, rng, tries=400, arm_arm=False):
     """A configuration where some pairs of the group lie inside the margin, but none right at a kink."""
     robot = problem.robot
-    arm_of = np.asarray(problem.arrays.sphere_arm)
+    arm_of = problem.robot.sphere_arm
     pairs = robot.self_pair_index
     cross = arm_of[pairs[:, 0]] != arm_of[pairs[:, 1]]
     clear = jax.jit(lambda q: _clearance_group(problem, group, q, step, problem.x_top_init), static_argnums=())
@@ -200,7 +200,7 @@ def test_a_keyframe_counts_its_arms_pairs_alone_as_the_masked_scene_did(handover
     problem = handover
     arrays, layout, robot = problem.arrays, problem.layout, problem.robot
     wide = dataclasses.replace(problem.weights, collision_margin=jnp.asarray(0.08))
-    arm_of = np.asarray(arrays.sphere_arm)
+    arm_of = robot.sphere_arm
     s_obs, s_tab, s_rb, *_ = terms._group_index(layout)
     pairs = robot.self_pair_index
     rng = np.random.default_rng(7)

@@ -98,7 +98,6 @@ class ProblemArrays:
     block_env_active: jax.Array  # (T, B) bool: carried blocks vs table and obstacles, off near contacts
     block_block_active: jax.Array  # (T, B, B) bool, strictly upper triangular
     sphere_moves: jax.Array  # (S,) bool: sphere depends on some joint
-    sphere_arm: jax.Array  # (S,) int: arm whose chain carries the sphere, -1 for fixed ones
     obstacles: jax.Array  # (O, 4) [cx, cy, cz, r]
     table_height: jax.Array  # ()
     has_table: jax.Array  # () bool
@@ -312,7 +311,6 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
         robot_table_active=jnp.asarray(robot_table_active),
         block_env_active=jnp.asarray(moving & ~moving_near_contact),
         sphere_moves=jnp.asarray(sphere_arm >= 0),
-        sphere_arm=jnp.asarray(sphere_arm),
         obstacles=jnp.asarray(obstacles.reshape(-1, 4)),
         table_height=jnp.asarray(scene.table.height if scene.table else 0.0),
         has_table=jnp.asarray(scene.table is not None),
