@@ -340,7 +340,8 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newt
     """`contact_rows` > 0: the Gauss-Newton blocks and gradient from the rows in contact only (the chain rule
     through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, and the exact
     blocks those of forward over reverse through every pair, on trajectories whose contacts reach every pair group,
-    with one chunk of 64 rows and with more (a step with over 64 contacts)."""
+    with one chunk of 64 rows and with more (a step with over 64 contacts). The gradient from the contacts has the
+    forward derivative in the uppers (the sensitivities' right-hand sides) of jax.grad through every pair."""
     problem = handover
     robot, layout, weights = problem.robot, problem.layout, problem.weights
     x_top = problem.x_top_init
@@ -368,6 +369,15 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newt
     )
     cases.append((crowded, x_motion))
     margin = weights.collision_margin
+    d_uppers = tuple(jnp.asarray(rng.normal(size=u.shape)) for u in uppers)
+
+    @jax.jit
+    def gradient_tangents(arrays, x_motion):
+        """The motion gradient's derivative along `d_uppers`: from the contacts, and by jax.grad through every pair."""
+        params = (arrays, weights)
+        contact = lambda up: problem.levels.motion_gradient(x_motion, up, params, 64)  # noqa: E731
+        every = lambda up: jax.grad(problem.levels.motion_objective)(x_motion, (), up, params)  # noqa: E731
+        return jax.jvp(contact, (uppers,), (d_uppers,))[1], jax.jvp(every, (uppers,), (d_uppers,))[1]
 
     @jax.jit  # op by op, the per-step pair groups took most of this test's time
     def contacts(arrays, x_motion):
@@ -388,6 +398,8 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newt
         groups, most = contacts(arrays, x_motion)
         groups_in_contact |= set(np.flatnonzero(np.asarray(groups)).tolist())
         most_contacts.append(int(most))
+        tangent, tangent_all = gradient_tangents(arrays, x_motion)
+        np.testing.assert_allclose(tangent, tangent_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(tangent_all)))
         for exact in (False, True):
             g_all, blocks_all = newton_terms(x_motion, uppers, params, exact, 0)
             g, blocks = newton_terms(x_motion, uppers, params, exact, 64)

@@ -241,6 +241,9 @@ class BandedHessian:
     (gradient, blocks)`, if given, returns the objective's gradient with the same blocks from one pass (for a
     least-squares objective the Jacobian J that Gauss-Newton's 2 J^T J needs also gives the gradient 2 J^T r;
     a forward-over-reverse Hessian carries the gradient too), which saves the separate `jax.grad`.
+    `gradient(x, uppers, params)`, if given, is the objective's gradient in x in a form whose forward derivative in
+    the uppers and params is cheaper than that of `jax.grad`: the sensitivities' right-hand sides are that
+    derivative.
 
     `exact_newton`: Newton steps from the exact blocks where their matrix is positive definite (its Cholesky
     factor is finite), from the positive semi-definite ones elsewhere. Where penalty residuals stay large at
@@ -257,6 +260,7 @@ class BandedHessian:
     dense: bool = False
     newton_terms: Callable[[jax.Array, Any, Any, bool], tuple[jax.Array, BandedBlocks]] | None = None
     exact_newton: bool = False
+    gradient: Callable[[jax.Array, Any, Any], jax.Array] | None = None
 
     def _factor(self, b: BandedBlocks):
         """A factor of the blocks' matrix (NaN where it is not positive definite), for `_solve`; not
@@ -293,7 +297,10 @@ class BandedHessian:
             return g, -self._solve(factor, g)
 
     def implicit_tangent(self, objective, solve_below, x, lowers, uppers, params, d_uppers, d_params):
-        grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
+        if self.gradient is None:
+            grad_x = lambda up, pa: jax.grad(objective)(x, lowers, up, pa)  # noqa: E731
+        else:
+            grad_x = lambda up, pa: self.gradient(x, up, pa)  # noqa: E731
         return -self.exact_solve(
             objective, x, lowers, uppers, params, _directional(grad_x, uppers, params, d_uppers, d_params)
         )

@@ -49,6 +49,18 @@ def pair_table(robot, layout: Layout, arrays: ProblemArrays) -> tuple[np.ndarray
     return a, b, b == table
 
 
+def contact_gradient(robot, layout: Layout, q, x_top, params, rows: int) -> jax.Array:
+    """Every step's gradient `(T, dof)` of its limit and collision terms, `2 J^T r` from the residuals above zero
+    only (`contact_newton_terms` without the blocks).
+
+    Its forward derivative, which the motion level's sensitivities take in the uppers, is exact too: a residual at
+    zero has a zero derivative. It pushes its tangents through the contacts' gathers, where reverse mode through
+    every pair runs the transposes of every pair's gathers (scatter-adds: a quarter of the device time of 1024 GPU
+    starts; on the YuMi pyramid the sensitivities take half the time on a CPU; benchmarks/RESULTS.md, session 38).
+    """
+    return _contact_terms(robot, layout, q, x_top, params, rows, exact=False, blocks=False)[1]
+
+
 def contact_newton_terms(
     robot, layout: Layout, q, x_top, params, rows: int, exact: bool = False
 ) -> tuple[jax.Array, jax.Array]:
@@ -61,6 +73,11 @@ def contact_newton_terms(
     in q, which is one Hessian per step of `sum_n lambda_n . c_n(q)` with `lambda_n = sum_i r_i dr_i/dc_n` (only the
     pairs in contact weigh it, so it needs no pass through the others).
     """
+    return _contact_terms(robot, layout, q, x_top, params, rows, exact, blocks=True)
+
+
+def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bool, blocks: bool):
+    """`(blocks, gradient)` of `contact_newton_terms`, the blocks None unless `blocks` (static)."""
     arrays, w = params
     grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
     a, b, on_table = (jnp.asarray(v) for v in pair_table(robot, layout, arrays))
@@ -133,14 +150,18 @@ def contact_newton_terms(
         filled = c * rows + jnp.arange(rows) < count[:, None]
         r = jnp.where(filled, jnp.take_along_axis(residuals, index, axis=1), 0.0)
         j, curvature, lam = jax.vmap(step_rows)(p, jac, index, r, filled)
-        blocks = acc[0] + 2 * jnp.einsum("tki,tkj->tij", j, j)
         gradient = acc[1] + 2 * jnp.einsum("tki,tk->ti", j, r)
+        if not blocks:
+            return acc[0], gradient
+        gauss_newton = acc[0] + 2 * jnp.einsum("tki,tkj->tij", j, j)
         if not exact:
-            return blocks, gradient
-        return blocks + 2 * curvature, gradient, acc[2] + lam  # the centres' weights, for their curvature in q
+            return gauss_newton, gradient
+        return gauss_newton + 2 * curvature, gradient, acc[2] + lam  # the centres' weights, for their curvature in q
 
     limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
-    if exact:
+    if not blocks:
+        limit_blocks = None
+    elif exact:
         limit_sum = lambda q_i: jnp.sum(jnp.square(terms.weighted_limit_residuals(arrays, q_i, w)))  # noqa: E731
         limit_blocks = jax.vmap(jax.hessian(limit_sum))(q)
     else:

@@ -28,7 +28,7 @@ from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
-from .contacts import contact_newton_terms
+from .contacts import contact_gradient, contact_newton_terms
 from .layout import Layout
 from .options import ANGLE_LENGTH, PlanOptions, Weights
 
@@ -89,19 +89,31 @@ class PlannerLevels:
         quadratic smoothness and slowness terms are differentiated on their own (cheap: no kinematics).
         """
         x_pose, x_top = uppers
-        arrays, w = params
-        q = terms.trajectory(arrays, x_motion, x_pose)
+        q = terms.trajectory(params[0], x_motion, x_pose)
         if contact_rows > 0:
             per_step, g_steps = contact_newton_terms(self.robot, self.layout, q, x_top, params, contact_rows, exact)
         elif exact:
             per_step, g_steps = self._motion_step_hessians(q, x_top, params)
         else:
             per_step, g_steps = self._motion_gauss_newton(q, x_top, params)
+        return self._motion_gradient(x_motion, q, g_steps, params), self._motion_bands(per_step, params)
+
+    def motion_gradient(self, x_motion, uppers, params, contact_rows: int):
+        """The motion objective's gradient, the per-step terms' part from each step's residuals above zero only
+        (`planner.contacts.contact_gradient`; `contact_rows` > 0): the sensitivities' right-hand sides are its
+        forward derivative in the uppers, which then runs through the contacts instead of every pair."""
+        x_pose, x_top = uppers
+        q = terms.trajectory(params[0], x_motion, x_pose)
+        g_steps = contact_gradient(self.robot, self.layout, q, x_top, params, contact_rows)
+        return self._motion_gradient(x_motion, q, g_steps, params)
+
+    def _motion_gradient(self, x_motion, q, g_steps, params):
+        """The motion objective's gradient from its per-step terms' part `(T, dof)`."""
+        arrays, w = params
         velocity_weights = arrays.velocity_weights.astype(q.dtype)
         quadratic = jax.grad(lambda q_: w.smooth * smoothness(q_) + w.slow * slowness(q_, velocity_weights))(q)
         # Pinned entries hold keyframe values in q; their x_motion entries only see the placeholder term.
-        g = jnp.where(arrays.pinned, x_motion, quadratic + g_steps)
-        return g, self._motion_bands(per_step, params)
+        return jnp.where(arrays.pinned, x_motion, quadratic + g_steps)
 
     def _motion_gauss_newton(self, q, x_top, params):
         """Every step's Gauss-Newton block `2 J^T J` `(T, dof, dof)` and gradient `2 J^T r` `(T, dof)`."""
@@ -221,6 +233,11 @@ class PlannerLevels:
                         dense=options.motion_solver == "dense",
                         newton_terms=functools.partial(self.motion_newton_terms, contact_rows=options.contact_rows),
                         exact_newton=options.motion_hessian == "exact",
+                        gradient=(
+                            functools.partial(self.motion_gradient, contact_rows=options.contact_rows)
+                            if options.contact_rows > 0
+                            else None
+                        ),
                     ),
                     NewtonOptions(max_steps=options.max_motion_iterations),
                     name="motion",
