@@ -360,12 +360,14 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newt
     q_t = terms.trajectory(arrays, x_motion, uppers[0])[t]
     r_b, p_b = terms.block_poses(arrays, t, grasps, h_rot, h_pos, *tcp_and_spheres(robot, q_t)[:2])
     sphere = terms.step_points(robot, arrays, q_t, t, grasps, h_rot, h_pos)[1][0, 0]
+    # Through numpy: arrays that computations return are committed to a device, and jit compiles anew for them.
+    uncommitted = lambda a: jnp.asarray(np.asarray(a))  # noqa: E731
     crowded = dataclasses.replace(
         arrays,
-        obstacles=arrays.obstacles.at[0, :3].set(sphere),
-        block_pos=arrays.block_pos.at[:, 1].set(p_b[0]),
-        block_rot=arrays.block_rot.at[:, 1].set(r_b[0]),
-        table_height=sphere[2],
+        obstacles=uncommitted(arrays.obstacles.at[0, :3].set(sphere)),
+        block_pos=uncommitted(arrays.block_pos.at[:, 1].set(p_b[0])),
+        block_rot=uncommitted(arrays.block_rot.at[:, 1].set(r_b[0])),
+        table_height=uncommitted(sphere[2]),
     )
     cases.append((crowded, x_motion))
     margin = weights.collision_margin

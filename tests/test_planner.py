@@ -189,6 +189,16 @@ def test_replan_starts_from_the_previous_plan_and_reuses_its_executable(blocked_
     assert abs(again.grasps[0]["x"] - optimized.grasps[0]["x"]) < 0.02
 
 
+def test_options_that_name_the_loop_auto_picks_share_its_program(blocked_results):
+    """One start runs the nested loop whether the options say "auto" or "nested": one compiled program."""
+    from jaxgrasp.planner import aot
+
+    programs = len(aot._EXECUTABLES)  # the blocked scene's solve: the CPU's defaults, which name "nested"
+    auto = PlanningProblem(blocked_center_scene(), PlanOptions().replace(batch_loop="auto"))
+    assert auto.static_options.batch_loop == "auto"
+    assert auto.solve().compile_time_s == 0 and len(aot._EXECUTABLES) == programs
+
+
 def collatz_steps(x):
     # A while-loop whose trip count depends on the start: vmapped lanes must not mix.
     return jax.lax.while_loop(

@@ -312,7 +312,8 @@ def build_problem(scene: Scene, robot: Robot, options: PlanOptions) -> tuple[Lay
         block_env_active=jnp.asarray(moving & ~moving_near_contact),
         sphere_moves=jnp.asarray(sphere_arm >= 0),
         obstacles=jnp.asarray(obstacles.reshape(-1, 4)),
-        table_height=jnp.asarray(scene.table.height if scene.table else 0.0),
+        # Strongly typed, as the other arrays are: arrays built by hand with a new height reuse the compiled programs.
+        table_height=jnp.asarray(np.asarray(scene.table.height if scene.table else 0.0, np.float64)),
         has_table=jnp.asarray(scene.table is not None),
         x_top_init=jnp.asarray(x_top_init),
     )

@@ -35,7 +35,7 @@ from .options import PlanOptions, Weights, solver_options
 from .precision import reachable_tolerances
 from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
-from .solve import SolveOutput, cold_lower_start, home_pose, lower_warm_start, solve_group
+from .solve import SolveOutput, cold_lower_start, group_loop, home_pose, lower_warm_start, solve_group
 from .starts import (
     default_batch_loop,
     default_chunk,
@@ -205,7 +205,9 @@ class PlanningProblem:
         groups = split_groups(per_start, default_chunk(jax.devices()) or k)
         shared = (self.arrays, self.weights)
         run = (jnp.bool_(start[4]), top_steps(self.static_options, cap))
-        static = (self.levels, self.static_options, None)  # a group's starts all at once
+        # The loop "auto" picks for this group size, named: options that differ only in naming it share a program.
+        loop = group_loop(self.static_options.batch_loop, groups[0][0].shape[0])
+        static = (self.levels, self.static_options.replace(batch_loop=loop), None)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups[0], *run))
         fix = "solve at most {fitting} starts at a time on this device"
         check_fits(executable, jax.devices()[0], groups[0][0].shape[0], fix)
