@@ -336,12 +336,13 @@ def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
     np.testing.assert_allclose(top.direction(np.eye(d.size), -d), 0.5 * d, rtol=1e-12)
 
 
-def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newton_terms(handover):
+def test_the_rows_gathered_from_the_pairs_in_contact_give_every_rows_newton_terms(handover):
     """`contact_rows` > 0: the Gauss-Newton blocks and gradient from the rows in contact only (the chain rule
     through the pairs' two centres, `planner.contacts`) equal those of jacfwd through every row, and the exact
     blocks those of forward over reverse through every pair, on trajectories whose contacts reach every pair group,
     with one chunk of 64 rows and with more (a step with over 64 contacts). The gradient from the contacts has the
-    forward derivative in the uppers (the sensitivities' right-hand sides) of jax.grad through every pair."""
+    forward derivative in the uppers (the sensitivities' right-hand sides) of jax.grad through every pair, and the
+    top level's Newton matrix from the contacts (along random lower sensitivities) is jax.hessian's through them."""
     problem = handover
     robot, layout, weights = problem.robot, problem.layout, problem.weights
     x_top = problem.x_top_init
@@ -372,6 +373,23 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newt
     cases.append((crowded, x_motion))
     margin = weights.collision_margin
     d_uppers = tuple(jnp.asarray(rng.normal(size=u.shape)) for u in uppers)
+    k = x_top.shape[0]
+    lower_jacobian = (
+        jnp.asarray(rng.normal(size=(k, *x_motion.shape))),
+        jnp.asarray(rng.normal(size=(k, uppers[0].size))),
+    )
+
+    @jax.jit
+    def top_terms(arrays, x_motion):
+        """The top objective's gradient and Hessian along `lower_jacobian`: from the contacts, and by jax.hessian."""
+        params, lowers = (arrays, weights), (x_motion, uppers[0])
+        d_motion, d_pose = lower_jacobian
+        phi = lambda v: problem.levels.grasp_objective(  # noqa: E731
+            x_top + v, (x_motion + jnp.tensordot(v, d_motion, 1), uppers[0] + v @ d_pose), (), params
+        )
+        zero = jnp.zeros_like(x_top)
+        contact = problem.levels.grasp_newton_terms(x_top, lowers, lower_jacobian, (), params, 64)
+        return contact, (jax.grad(phi)(zero), jax.hessian(phi)(zero))
 
     @jax.jit
     def gradient_tangents(arrays, x_motion):
@@ -401,6 +419,8 @@ def test_the_motion_rows_gathered_from_the_pairs_in_contact_give_every_rows_newt
         groups_in_contact |= set(np.flatnonzero(np.asarray(groups)).tolist())
         most_contacts.append(int(most))
         tangent, tangent_all = gradient_tangents(arrays, x_motion)
+        for ours, every in zip(*top_terms(arrays, x_motion), strict=True):
+            np.testing.assert_allclose(ours, every, rtol=1e-10, atol=1e-10 * np.max(np.abs(every)))
         np.testing.assert_allclose(tangent, tangent_all, rtol=1e-10, atol=1e-10 * np.max(np.abs(tangent_all)))
         for exact in (False, True):
             g_all, blocks_all = newton_terms(x_motion, uppers, params, exact, 0)

@@ -101,6 +101,10 @@ class DenseHessian:
       level or one that does not read the levels below it. The sum is the exact total Hessian when every other
       level below has a zero adjoint: when this level's objective holds that level's objective whole and reads
       its variables nowhere else, so that its gradient there vanishes at the level's minimum (envelope theorem).
+    - `newton_terms(x, lowers, lower_jacobian, uppers, params) -> (gradient, hessian)`, if given, returns the
+      gradient and Hessian in v at 0 of phi(v) = objective(x + v, lowers + lower_jacobian v, uppers, params), with
+      `lower_jacobian` the lowers' pytree with a leading axis per own variable (their exact sensitivities), in a
+      form cheaper than `jax.hessian` through phi: the approximate Hessian J^T (d^2 O / dz^2) J and its gradient.
     """
 
     eig_rel: float = 1e-8
@@ -110,6 +114,7 @@ class DenseHessian:
     secant: bool = False
     exact: bool = False
     tensor_levels: tuple[int, ...] = ()
+    newton_terms: Callable[..., tuple[jax.Array, jax.Array]] | None = None
 
     def initial_memory(self, x: jax.Array):
         """Secant state: previous iterate, its gradient, the correction A, and whether they are set."""
@@ -154,8 +159,11 @@ class DenseHessian:
             phi = lambda v: objective(x + v, lowers, uppers, params)  # noqa: E731
         else:
             # Exact sensitivities of the lower solutions, one forward tangent per own variable.
+            tangents = jax.vmap(lower_tangent)(jnp.eye(x.shape[0], dtype=x.dtype))
+            if self.newton_terms is not None:
+                return self.newton_terms(x, lowers, tangents, uppers, params)
             lower_flat, unravel = ravel_pytree(lowers)
-            jac = jax.vmap(lambda e: ravel_pytree(lower_tangent(e))[0], out_axes=1)(jnp.eye(x.shape[0], dtype=x.dtype))
+            jac = jax.vmap(lambda t: ravel_pytree(t)[0], out_axes=1)(tangents)
 
             def phi(v):  # objective along the linearised lower solution map: no tensor terms
                 return objective(x + v, unravel(lower_flat + jac @ v), uppers, params)

@@ -76,12 +76,55 @@ def contact_newton_terms(
     return _contact_terms(robot, layout, q, x_top, params, rows, exact, blocks=True)
 
 
+def contact_top_terms(robot, layout: Layout, q, dq, x_top, params, rows: int) -> tuple[jax.Array, jax.Array]:
+    """The collision terms' gradient `(k,)` and exact Hessian `(k, k)` in the top-level variables along the lower
+    solutions' linearised map: in v at 0 of sum_t sum_i r_i(q_t + dq_t v, x_top + v)^2, with `dq` `(T, dof, k)` the
+    trajectory's sensitivities to x_top, from the residuals above zero only.
+
+    The top level's Newton matrix is this Hessian plus that of its terms without pairs; through every pair it was
+    `jax.hessian`, reverse mode through each pair's gathers inside forward mode (benchmarks/RESULTS.md, session 39).
+    """
+    arrays, _ = params
+
+    def points(v, t):
+        grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top + v)
+        centres, block_centres = terms.step_points(robot, arrays, q[t] + dq[t] @ v, t, grasps, h_rot, h_pos)
+        return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
+
+    v = jnp.zeros((q.shape[0], x_top.shape[0]), q.dtype)
+    blocks, gradient = _collision_terms(robot, layout, params, points, v, rows, exact=True, blocks=True)
+    return jnp.sum(gradient, axis=0), jnp.sum(blocks, axis=0)
+
+
 def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bool, blocks: bool):
     """`(blocks, gradient)` of `contact_newton_terms`, the blocks None unless `blocks` (static)."""
     arrays, w = params
     grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
-    a, b, on_table = (jnp.asarray(v) for v in pair_table(robot, layout, arrays))
-    dtype, (T, dof) = q.dtype, q.shape
+
+    def points(q_i, t):
+        centres, block_centres = terms.step_points(robot, arrays, q_i, t, grasps, h_rot, h_pos)
+        return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
+
+    collision_blocks, gradient = _collision_terms(robot, layout, params, points, q, rows, exact, blocks)
+    limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
+    gradient = gradient + 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r)
+    if not blocks:
+        return None, gradient
+    if exact:
+        limit_sum = lambda q_i: jnp.sum(jnp.square(terms.weighted_limit_residuals(arrays, q_i, w)))  # noqa: E731
+        limit_blocks = jax.vmap(jax.hessian(limit_sum))(q)
+    else:
+        limit_blocks = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j)
+    return collision_blocks + limit_blocks, gradient
+
+
+def _collision_terms(robot, layout: Layout, params, points, v, rows: int, exact: bool, blocks: bool):
+    """Every step's collision gradient `(T, m)` and, with `blocks` (static), Hessian block `(T, m, m)` (exact ones
+    with `exact`, else Gauss-Newton's) in its variables `v[t]` `(m,)`, of which `points(v[t], t)` gives the moving
+    centres `(S + B * kb, 3)` (the robot's, then the blocks'), formed for the residuals above zero only."""
+    arrays, w = params
+    a, b, on_table = (jnp.asarray(t) for t in pair_table(robot, layout, arrays))
+    dtype, (T, m) = v.dtype, v.shape
     steps = jnp.arange(T)
     obstacles = arrays.obstacles.astype(dtype)
     fixed = jnp.concatenate([obstacles[:, :3], jnp.zeros((1, 3), dtype)])  # obstacles and the table: no Jacobian
@@ -103,27 +146,22 @@ def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bo
 
     moving = robot.num_spheres + arrays.block_sphere_radius.size
 
-    def moving_points(q_i, t):
-        """The centres that move with q `(S + B * kb, 3)`: the robot's, then the blocks'."""
-        centres, block_centres = terms.step_points(robot, arrays, q_i, t, grasps, h_rot, h_pos)
-        return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
-
-    def step_points(q_i, t):
-        """Every centre `(N, 3)` with its Jacobian `(N, 3, dof)`, and the step's residuals `(R,)`."""
-        with_value = lambda q_: (moving_points(q_, t),) * 2  # noqa: E731
-        jac, points = jax.jacfwd(with_value, has_aux=True)(q_i)
-        centres, block_centres = points[: robot.num_spheres], points[robot.num_spheres :]
+    def step_points(v_i, t):
+        """Every centre `(N, 3)` with its Jacobian `(N, 3, m)`, and the step's residuals `(R,)`."""
+        with_value = lambda v_: (points(v_, t),) * 2  # noqa: E731
+        jac, p = jax.jacfwd(with_value, has_aux=True)(v_i)
+        centres, block_centres = p[: robot.num_spheres], p[robot.num_spheres :]
         block_centres = block_centres.reshape(arrays.block_sphere_radius.shape + (3,))
         residuals = terms.step_residuals_at(robot, layout, arrays, centres, block_centres, t, w)
-        p = jnp.concatenate([points, fixed])
-        return p, jnp.concatenate([jac, jnp.zeros((fixed.shape[0], 3, dof), dtype)]), residuals
+        p = jnp.concatenate([p, fixed])
+        return p, jnp.concatenate([jac, jnp.zeros((fixed.shape[0], 3, m), dtype)]), residuals
 
     def step_rows(p, jac, index, r, filled):
-        """The residuals `index`' Jacobian rows `(rows, dof)`, their curvature through their centres (`exact`) and
+        """The residuals `index`' Jacobian rows `(rows, m)`, their curvature through their centres (`exact`) and
         their weights `r_i dr_i/dc` on the centres `(N, 3)`, from their two centres; zero where not `filled`."""
         i_a, i_b = a[index], b[index]
         pair = jnp.concatenate([p[i_a], p[i_b]], axis=1)
-        j_pair = jnp.concatenate([jac[i_a], jac[i_b]], axis=1)  # (rows, 6, dof)
+        j_pair = jnp.concatenate([jac[i_a], jac[i_b]], axis=1)  # (rows, 6, m)
         args = (pair, radius[i_a], radius[i_b], on_table[index])
         if exact:  # the gradient as the primal of its own Jacobian: one pass for both
             gradient_twice = lambda *row: (jax.grad(row_residual)(*row),) * 2  # noqa: E731
@@ -137,7 +175,7 @@ def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bo
         lam = jnp.zeros_like(p).at[i_a].add(r[:, None] * g[:, :3]).at[i_b].add(r[:, None] * g[:, 3:])
         return j, curvature, lam
 
-    p, jac, residuals = jax.vmap(step_points)(q, steps)
+    p, jac, residuals = jax.vmap(step_points)(v, steps)
     in_contact = residuals > 0
     rank = jnp.cumsum(in_contact, axis=1) - 1  # a residual's place among its step's contacts
     count = jnp.sum(in_contact, axis=1)
@@ -156,23 +194,16 @@ def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bo
         gauss_newton = acc[0] + 2 * jnp.einsum("tki,tkj->tij", j, j)
         if not exact:
             return gauss_newton, gradient
-        return gauss_newton + 2 * curvature, gradient, acc[2] + lam  # the centres' weights, for their curvature in q
+        return gauss_newton + 2 * curvature, gradient, acc[2] + lam  # the centres' weights, for their curvature in v
 
-    limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
-    if not blocks:
-        limit_blocks = None
-    elif exact:
-        limit_sum = lambda q_i: jnp.sum(jnp.square(terms.weighted_limit_residuals(arrays, q_i, w)))  # noqa: E731
-        limit_blocks = jax.vmap(jax.hessian(limit_sum))(q)
-    else:
-        limit_blocks = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j)
-    start = (limit_blocks, 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r)) + ((jnp.zeros_like(p),) if exact else ())
+    zero_blocks = jnp.zeros((T, m, m), dtype) if blocks else None
+    start = (zero_blocks, jnp.zeros((T, m), dtype)) + ((jnp.zeros_like(p),) if exact else ())
     out = jax.lax.fori_loop(0, (jnp.max(count) + rows - 1) // rows, chunk, start)
     if not exact:
         return out
-    blocks, gradient, lam = out
-    weighed = lambda q_i, t, lam_i: jnp.vdot(lam_i[:moving], moving_points(q_i, t))  # noqa: E731
-    return blocks + 2 * jax.vmap(jax.hessian(weighed))(q, steps, lam), gradient
+    collision_blocks, gradient, lam = out
+    weighed = lambda v_i, t, lam_i: jnp.vdot(lam_i[:moving], points(v_i, t))  # noqa: E731
+    return collision_blocks + 2 * jax.vmap(jax.hessian(weighed))(v, steps, lam), gradient
 
 
 def _limit_rows(arrays, w, q_i):

@@ -28,7 +28,7 @@ from ..objectives import slowness, smoothness
 from ..robots import Robot
 from ..scene.grasp import in_block_penalty
 from . import terms
-from .contacts import contact_gradient, contact_newton_terms
+from .contacts import contact_gradient, contact_newton_terms, contact_top_terms
 from .layout import Layout
 from .options import ANGLE_LENGTH, PlanOptions, Weights
 
@@ -52,19 +52,21 @@ class PlannerLevels:
     def motion_step_terms(self, q_i, step, x_top, params):
         return jnp.sum(jnp.square(self.motion_step_residuals(q_i, step, x_top, params)))
 
-    def motion_terms(self, q, x_top, params) -> dict[str, jax.Array]:
+    def motion_terms(self, q, x_top, params, with_collision: bool = True) -> dict[str, jax.Array]:
+        """The motion level's terms at the trajectory q; `with_collision=False` (static) leaves out the pairs'."""
         arrays, w = params
-        steps = jnp.arange(q.shape[0])
-        grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
-        collision = jax.vmap(
-            lambda qi, s: terms.step_collision(self.robot, self.layout, arrays, qi, s, grasps, h_rot, h_pos, w)
-        )(q, steps)
-        return dict(
+        out = dict(
             smooth=w.smooth * smoothness(q),
             slow=w.slow * slowness(q, arrays.velocity_weights.astype(q.dtype)),
             limits=w.limits * terms.limits(arrays, q, w),
-            collision=jnp.sum(collision),
         )
+        if not with_collision:
+            return out
+        grasps, h_rot, h_pos = terms.split_top(self.layout, arrays, x_top)
+        collision = jax.vmap(
+            lambda qi, s: terms.step_collision(self.robot, self.layout, arrays, qi, s, grasps, h_rot, h_pos, w)
+        )(q, jnp.arange(q.shape[0]))
+        return {**out, "collision": jnp.sum(collision)}
 
     def motion_objective(self, x_motion, lowers, uppers, params):
         x_pose, x_top = uppers
@@ -199,11 +201,11 @@ class PlannerLevels:
         return DenseHessian(max_step=max_step)
 
     # ---- top: grasps -----------------------------------------------------------------------------------
-    def grasp_terms(self, x_top, x_motion, x_pose, params) -> dict[str, jax.Array]:
+    def grasp_terms(self, x_top, x_motion, x_pose, params, with_collision: bool = True) -> dict[str, jax.Array]:
         arrays, w = params
         grasps, _, _ = terms.split_top(self.layout, arrays, x_top)
         q = terms.trajectory(arrays, x_motion, x_pose)
-        out = self.motion_terms(q, x_top, params)
+        out = self.motion_terms(q, x_top, params, with_collision)
         out["ik"] = w.ik * terms.keyframe_ik(self.robot, self.layout, arrays, x_pose, x_top, w)
         out["grasp"] = w.grasp * jnp.sum(
             jax.vmap(in_block_penalty, in_axes=(0, 0, None))(
@@ -217,6 +219,26 @@ class PlannerLevels:
     def grasp_objective(self, x_top, lowers, uppers, params):
         x_motion, x_pose = lowers
         return sum(self.grasp_terms(x_top, x_motion, x_pose, params).values())
+
+    def grasp_newton_terms(self, x_top, lowers, tangents, uppers, params, contact_rows: int):
+        """The top objective's gradient and Hessian in v at 0 along the lower solutions' linearised map
+        (`DenseHessian.newton_terms`; `tangents` their sensitivities, a leading axis per top variable): the collision
+        part from each step's residuals above zero only (`planner.contacts.contact_top_terms`), the rest by autodiff
+        (no pairs: cheap)."""
+        x_motion, x_pose = lowers
+        d_motion, d_pose = tangents
+        arrays, _ = params
+
+        def rest(v):
+            moved = (x_motion + jnp.tensordot(v, d_motion, 1), x_pose + v @ d_pose)
+            return sum(self.grasp_terms(x_top + v, *moved, params, with_collision=False).values())
+
+        zero = jnp.zeros_like(x_top)
+        q = terms.trajectory(arrays, x_motion, x_pose)
+        # The trajectory is linear in (x_motion, x_pose): its sensitivities are the map of theirs.
+        dq = jax.vmap(lambda dm, dp: terms.trajectory(arrays, dm, dp), out_axes=-1)(d_motion, d_pose)
+        g, h = contact_top_terms(self.robot, self.layout, q, dq, x_top, params, contact_rows)
+        return jax.grad(rest)(zero) + g, jax.hessian(rest)(zero) + h
 
     def top_step_scale(self) -> tuple[float, ...]:
         """Metres per unit of each top-level variable: 1 for positions, `ANGLE_LENGTH` for angles."""
@@ -257,6 +279,11 @@ class PlannerLevels:
                         secant=options.secant,
                         exact=options.exact_hessian,
                         tensor_levels=(1,) if options.keyframe_curvature else (),
+                        newton_terms=(
+                            functools.partial(self.grasp_newton_terms, contact_rows=options.contact_rows)
+                            if options.contact_rows > 0
+                            else None
+                        ),
                     ),
                     NewtonOptions(
                         max_steps=options.max_iterations,
