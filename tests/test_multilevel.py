@@ -146,7 +146,8 @@ def test_batch_safe_linear_algebra_matches_jax_and_splits_big_cpu_batches():
 
 def test_concurrent_vmapped_factorisations_finish_on_a_cpu():
     # jaxlib 0.10.2 deadlocked on this (three independent batched Cholesky factorisations over LAPACK's parallel
-    # threshold, which XLA ran at once on its intra-op pool): hung in 3 runs of 3 with jnp.linalg.cholesky.
+    # threshold, which XLA ran at once on its intra-op pool): hung in 3 runs of 3 with jnp.linalg.cholesky. Ten
+    # rounds, not thirty: the check took 69 s of the suite's time on the 2-core machine.
     script = textwrap.dedent(
         """
         import jax, jax.numpy as jnp
@@ -157,7 +158,7 @@ def test_concurrent_vmapped_factorisations_finish_on_a_cpu():
         chol = jax.vmap(linalg.cholesky)
         f = jax.jit(lambda x, y: chol(spd(x)).sum() + chol(spd(y)).sum() + chol(spd(2 * x)).sum())
         x = jax.random.normal(jax.random.key(0), (16, 200, 200))
-        for i in range(30):
+        for i in range(10):
             f(x, x + i).block_until_ready()
         """
     )

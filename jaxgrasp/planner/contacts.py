@@ -1,4 +1,5 @@
-"""The motion level's Newton terms (Gauss-Newton or exact blocks) from the collision rows in contact only.
+"""The motion level's Newton terms (Gauss-Newton or exact blocks), its gradient and the top level's Newton matrix
+from the collision rows in contact only.
 
 A step has hundreds of collision residuals (`ur5_pick_place`: 858), and within a 1 cm margin almost all of them
 are zero, with zero Jacobian rows and zero curvature. jacfwd (and the exact blocks' forward over reverse) still push
