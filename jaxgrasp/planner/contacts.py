@@ -88,9 +88,7 @@ def contact_top_terms(robot, layout: Layout, q, dq, x_top, params, rows: int) ->
     arrays, _ = params
 
     def points(v, t):
-        grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top + v)
-        centres, block_centres = terms.step_points(robot, arrays, q[t] + dq[t] @ v, t, grasps, h_rot, h_pos)
-        return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
+        return _moving_centres(robot, layout, arrays, q[t] + dq[t] @ v, t, x_top + v)
 
     v = jnp.zeros((q.shape[0], x_top.shape[0]), q.dtype)
     blocks, gradient = _collision_terms(robot, layout, params, points, v, rows, exact=True, blocks=True)
@@ -100,12 +98,7 @@ def contact_top_terms(robot, layout: Layout, q, dq, x_top, params, rows: int) ->
 def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bool, blocks: bool):
     """`(blocks, gradient)` of `contact_newton_terms`, the blocks None unless `blocks` (static)."""
     arrays, w = params
-    grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
-
-    def points(q_i, t):
-        centres, block_centres = terms.step_points(robot, arrays, q_i, t, grasps, h_rot, h_pos)
-        return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
-
+    points = lambda q_i, t: _moving_centres(robot, layout, arrays, q_i, t, x_top)  # noqa: E731
     collision_blocks, gradient = _collision_terms(robot, layout, params, points, q, rows, exact, blocks)
     limit_r, limit_j = jax.vmap(lambda q_i: _limit_rows(arrays, w, q_i))(q)
     gradient = gradient + 2 * jnp.einsum("tki,tk->ti", limit_j, limit_r)
@@ -117,6 +110,14 @@ def _contact_terms(robot, layout: Layout, q, x_top, params, rows: int, exact: bo
     else:
         limit_blocks = 2 * jnp.einsum("tki,tkj->tij", limit_j, limit_j)
     return collision_blocks + limit_blocks, gradient
+
+
+def _moving_centres(robot, layout: Layout, arrays: ProblemArrays, q_i, t, x_top) -> jax.Array:
+    """Step `t`'s moving sphere centres `(S + B * kb, 3)`: the robot's at `q_i`, then the blocks' (carried ones in
+    the grasps of `x_top`)."""
+    grasps, h_rot, h_pos = terms.split_top(layout, arrays, x_top)
+    centres, block_centres = terms.step_points(robot, arrays, q_i, t, grasps, h_rot, h_pos)
+    return jnp.concatenate([centres, block_centres.reshape(-1, 3)])
 
 
 def _collision_terms(robot, layout: Layout, params, points, v, rows: int, exact: bool, blocks: bool):

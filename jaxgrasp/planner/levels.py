@@ -233,12 +233,14 @@ class PlannerLevels:
             moved = (x_motion + jnp.tensordot(v, d_motion, 1), x_pose + v @ d_pose)
             return sum(self.grasp_terms(x_top + v, *moved, params, with_collision=False).values())
 
-        zero = jnp.zeros_like(x_top)
+        # The terms without pairs' gradient as the primal of its own Jacobian: one pass for both.
+        rest_gradient = lambda v: (jax.grad(rest)(v),) * 2  # noqa: E731
+        rest_hessian, rest_grad = jax.jacfwd(rest_gradient, has_aux=True)(jnp.zeros_like(x_top))
         q = terms.trajectory(arrays, x_motion, x_pose)
         # The trajectory is linear in (x_motion, x_pose): its sensitivities are the map of theirs.
         dq = jax.vmap(lambda dm, dp: terms.trajectory(arrays, dm, dp), out_axes=-1)(d_motion, d_pose)
         g, h = contact_top_terms(self.robot, self.layout, q, dq, x_top, params, contact_rows)
-        return jax.grad(rest)(zero) + g, jax.hessian(rest)(zero) + h
+        return rest_grad + g, rest_hessian + h
 
     def top_step_scale(self) -> tuple[float, ...]:
         """Metres per unit of each top-level variable: 1 for positions, `ANGLE_LENGTH` for angles."""
