@@ -15,6 +15,7 @@ from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.multilevel import banded_to_dense
 from jaxgrasp.planner import starts, terms
 from jaxgrasp.planner.aot import compiled
+from jaxgrasp.planner.batch import _named_loop
 from jaxgrasp.planner.solve import NESTED_GROUP_MAX, group_loop, home_pose
 from jaxgrasp.scene import scene_from_dict
 
@@ -264,6 +265,14 @@ def test_auto_batch_loop_is_nested_for_a_small_group_and_flat_for_a_large_one():
         "flat",
     ]
     assert (group_loop("nested", 1024), group_loop("flat", 1)) == ("nested", "flat")  # an explicit choice stays
+
+
+def test_a_sharded_batch_names_the_loop_auto_picks_where_all_its_groups_pick_it():
+    auto = PlanOptions().replace(batch_loop="auto")
+    assert _named_loop(auto, 4, None).batch_loop == "nested"
+    assert _named_loop(auto, 64, 32).batch_loop == "flat"  # two groups of 32
+    assert _named_loop(auto, 40, 32).batch_loop == "auto"  # 32 starts flat, then 8 nested: the program picks
+    assert _named_loop(auto.replace(batch_loop="flat"), 4, None).batch_loop == "flat"
 
 
 def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_own_solve():

@@ -25,7 +25,7 @@ from .memory import check_fits, program_sizes
 from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
 from .screening import Screening, solve_screened, top_steps
-from .solve import home_pose
+from .solve import group_loop, home_pose
 from .starts import default_chunk
 
 AXIS = "starts"
@@ -163,12 +163,21 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start):
         jax.device_put(jnp.bool_(warm), replicated),
         jax.device_put(top_steps(problem.static_options, cap), replicated),
     )
-    static = (problem.levels, problem.static_options, mesh, chunk)
-    executable, compile_s = compiled(_sharded_solve, static, args)
     shard = padded // len(devices)
+    static = (problem.levels, _named_loop(problem.static_options, shard, chunk), mesh, chunk)
+    executable, compile_s = compiled(_sharded_solve, static, args)
     fix = "pass a smaller --chunk (solve_starts' chunk: starts solved together per device), {fitting} at most"
     check_fits(executable, devices[0], shard if chunk is None else min(chunk, shard), fix)
     return executable, args, compile_s
+
+
+def _named_loop(options, shard: int, chunk: int | None):
+    """`options` with the loop that "auto" picks for a shard's groups named, so that options which differ only in
+    naming it share a program; unchanged where the groups of `starts.map_starts` (`chunk` starts, then the rest)
+    would pick different loops."""
+    group = min(chunk or shard, shard)
+    loops = {group_loop(options.batch_loop, size) for size in {group, shard % group or group}}
+    return options.replace(batch_loop=loops.pop()) if len(loops) == 1 else options
 
 
 def starts_memory(
