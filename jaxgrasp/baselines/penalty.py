@@ -59,8 +59,9 @@ def penalty_method(
 
     It starts where the planner starts: `x_top0` (default: the scene's grasp guess), the keyframes solved
     for it (the pose level from home) and straight lines between them, so both methods share iteration 0.
-    It stops when ||dF/dz|| <= `tol_grasp`, when a full step gains less than `objective_rtol` (relative),
-    or after `max_iterations` (default `options.max_iterations`; static). The default mu = 1e-3 gave
+    It stops when ||dF/dz|| <= `tol_grasp`, when a full step gains (or would gain) less than `objective_rtol`
+    (relative; `multilevel.newton.stops`), or after `max_iterations` (default `options.max_iterations`;
+    static). The default mu = 1e-3 gave
     feasible plans near the planner's on the UR5 blocked-centre scene at n = 12 and 32; 1e-2 and above made
     F stiffer (infeasible after 60 iterations at n = 32), 1e-4 left the lower levels further from stationary.
 

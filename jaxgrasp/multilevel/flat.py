@@ -39,6 +39,7 @@ from .newton import (
     hinge_step,
     no_rejections,
     pushed_rejection,
+    stops,
 )
 
 _SEARCH, _SYSTEM, _DONE = 0, 1, 2  # a start's phase
@@ -195,9 +196,7 @@ def _level_round(level, value, system, tol, loop: _LevelLoop, dtype) -> _LevelLo
     exhausted = ~accepted & (backtracks >= opts.max_backtracks)
     it = loop.it + 1
     gnorm = _norm(g_t)
-    done = gnorm <= tol
-    if opts.objective_rtol > 0:  # static option
-        done = done | ((it > 0) & (t_next == 1) & (loop.f - f_t <= opts.objective_rtol * (1 + jnp.abs(f_t))))
+    done = stops(opts, tol, it, g_t, d_t, f_t, loop.f - f_t, t_next == 1)
     stepped = jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1))
     stepped = jnp.where((stepped < 0) & (it >= opts.max_steps), Status.MAX_STEPS, stepped)
     failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
@@ -400,10 +399,8 @@ def solve_flat(
     def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers) -> _Start:
         gnorm = _norm(g_t)
         it = s.it + 1
-        done = gnorm <= tols[top_k]
-        if opts.objective_rtol > 0:  # static option; the history holds the previous iterate's objective
-            previous = s.history.objective[jnp.maximum(s.it, 0)]
-            done = done | ((it > 0) & (s.step == 1) & (previous - s.f <= opts.objective_rtol * (1 + jnp.abs(s.f))))
+        previous = s.history.objective[jnp.maximum(s.it, 0)]  # the history holds the previous iterate's objective
+        done = stops(opts, tols[top_k], it, g_t, d_t, s.f, previous - s.f, s.step == 1)
         status = jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1))
         status = status.astype(jnp.int32)
         h = s.history

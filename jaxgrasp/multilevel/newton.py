@@ -32,7 +32,8 @@ class NewtonOptions:
     - `max_steps`: Newton iterations at most (also the length of the recorded history).
     - `max_backtracks`: step halvings per line search before giving up.
     - `armijo`: sufficient-decrease constant c1 in f(x + t d) <= f(x) + c1 t g.d.
-    - `objective_rtol`: also stop (converged) once a full step lowers f by less than objective_rtol (1 + |f|).
+    - `objective_rtol`: also stop (converged) once a full step lowers f by less than objective_rtol (1 + |f|), or
+      the model says the next one would (`stops`).
       Zero for levels whose stationarity the levels above rely on (the paper requires g = 0 there); a top
       level may use it, since its approximate Hessian converges only linearly.
     - `line_search_trials`: step sizes the line search evaluates at once (vmapped), m consecutive halvings
@@ -91,6 +92,20 @@ def _dot(a, b):
 
 def _norm(a):
     return jnp.sqrt(_dot(a, a))
+
+
+def stops(options: NewtonOptions, tol, it, g, d, f, last_gain, full_step):
+    """Whether a Newton loop is done at iterate `it` (objective `f`, gradient `g`, next direction `d`): its gradient
+    norm is within `tol`, or, with `objective_rtol`, a full step gains less than objective_rtol (1 + |f|): the
+    last one did (`last_gain`, where `full_step`), or the next one would by the model. The model's gain along d
+    is at most -g.d for any step up to the full one (its Hessian is positive definite), so that test stops one
+    iteration sooner than the realised gain, without the step (a line search and the levels below re-solved)
+    and the Newton system after it."""
+    done = _norm(g) <= tol
+    if options.objective_rtol > 0:  # static option
+        small = options.objective_rtol * (1 + jnp.abs(f))
+        done = done | ((it > 0) & full_step & (last_gain <= small)) | (-_dot(g, d) <= small)
+    return done
 
 
 def hinge_step(slope, rejected):
@@ -267,9 +282,7 @@ def newton_minimize(
         gnorm = _norm(g_t)
         it = s.it + 1
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
-        done = gnorm <= tol
-        if options.objective_rtol > 0:  # static option
-            done = done | ((it > 0) & (t == 1) & (s.f - f_t <= options.objective_rtol * (1 + jnp.abs(f_t))))
+        done = stops(options, tol, it, g_t, d_t, f_t, s.f - f_t, t == 1)
         status = jnp.where(
             ~accepted,
             failed,

@@ -72,7 +72,7 @@ class PlanOptions:
 
     weights: Weights = Weights()
     max_iterations: int = 30  # top level (grasp) Newton iterations
-    objective_rtol: float = 1e-6  # the top level also stops when a full step gains less than this (relative)
+    objective_rtol: float = 1e-6  # the top level also stops when a full step gains (or would) less than this, relative
     max_pose_iterations: int = 40
     # rad: the largest joint change of one keyframe's Newton step. From the home pose an unbounded step can
     # jump a wrist joint into its limit (docs/method.md, "Bounded keyframe steps").
