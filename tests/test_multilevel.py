@@ -764,6 +764,38 @@ def test_hinge_steps_land_on_a_bound_the_newton_model_does_not_see():
     np.testing.assert_allclose(x_rounds, x_hinge, rtol=0, atol=1e-12)
 
 
+def test_a_newton_loop_stops_at_the_first_iterate_whose_models_full_step_gains_too_little():
+    # Half Newton steps on a quartic bowl converge linearly; with tol = 0 only objective_rtol stops the loop: at the
+    # first iterate where -g.d (what the model's full step gains at most) is within rtol (1 + |f|), one iterate
+    # before the realised gain of a step would be.
+    rtol = 1e-6
+
+    def f(x):
+        return jnp.sum(0.25 * x**4 + 0.5 * x**2) + 1.0
+
+    def value_fn(x, aux):
+        return f(x), aux, LowerReport(jnp.bool_(True), jnp.int32(0))
+
+    def system(x, aux):
+        g = jax.grad(f)(x)
+        return g, -0.5 * jnp.linalg.solve(jax.hessian(f)(x), g)
+
+    options = NewtonOptions(max_steps=40, objective_rtol=rtol)
+    x, _, stats = jax.jit(lambda x0: newton_minimize(value_fn, system, x0, (), 0.0, options))(jnp.array([2.0, -1.0]))
+    assert stats.status == Status.CONVERGED
+    n = int(stats.iterations)
+    objectives = np.asarray(stats.history.objective[: n + 1])
+    xs = [np.array([2.0, -1.0])]  # the iterates, replayed: the half steps are all accepted
+    for _ in range(n):
+        g, d = system(jnp.asarray(xs[-1]), ())
+        xs.append(xs[-1] + np.asarray(d))
+    np.testing.assert_allclose(f(jnp.asarray(xs[-1])), objectives[-1], rtol=1e-12)
+    model_gain = [float(-jnp.vdot(*system(jnp.asarray(x_i), ()))) for x_i in xs]
+    small = rtol * (1 + np.abs(objectives))
+    assert model_gain[n] <= small[n] and all(model_gain[i] > small[i] for i in range(n)), (model_gain, small)
+    assert objectives[n - 1] - objectives[n] > small[n]  # the realised gain alone would have taken another step
+
+
 def test_trials_start_the_lower_levels_at_their_first_order_prediction():
     # The top level's trials warm-start the level below at x0 + t dx0/dx1 d (its sensitivity along the step):
     # the same iterates as starting it at the last solution, in fewer lower Newton steps; and where the lower
