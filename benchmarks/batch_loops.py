@@ -5,7 +5,9 @@ Every (loop, trials, K) batch is compiled first, several at once in threads (the
 overlap well), then the batches are solved one after the other, each `--repeats` times, so no timed solve
 shares the device with a compile or another solve. Prints one line per batch, with the device memory XLA
 assigns its program, and, with `--out`, writes the rows as JSON. `--repeats 0` only compiles: the memory of
-each K, to size a batch before a device is at hand.
+each K, to size a batch before a device is at hand. `--timing-lock PATH` holds an exclusive lock on PATH while
+solving, so that runs started at once (other builds of the library, other XLA flags) compile together and time
+alone.
 
     python3 benchmarks/batch_loops.py --platform gpu --dtype float32 --starts 1 64 1024 --loops flat nested
     python3 benchmarks/batch_loops.py --platform gpu --loops flat --starts 1024 --line-search-trials 1 8
@@ -19,7 +21,9 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import contextlib
 import dataclasses
+import fcntl
 import itertools
 import json
 import statistics
@@ -97,6 +101,7 @@ def main() -> None:
     )
     parser.add_argument("--jobs", type=int, default=4, help="compiles at once")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
+    parser.add_argument("--timing-lock", default=None, help="solve only while holding an exclusive lock on this file")
     args = parser.parse_args()
     import jax
 
@@ -182,61 +187,73 @@ def main() -> None:
             rows = [dict(loop=v[0], K=k, compile_s=compile_s[v, k], memory=memory[v, k]) for v, k in batches]
             Path(args.out).write_text(json.dumps(rows, indent=1))
         return
-    rows = []
-    for v, k in batches:
-        runs = []
-        while len(runs) < args.repeats and sum(r.solve_s for r in runs) < args.repeat_seconds:
-            runs.append(solve_starts(problems[v], k, chunk=chunk))
-        out = runs[0]
-        walls = [r.solve_s for r in runs]
-        row = dict(
-            loop=v[0],
-            variant=_label(v),
-            K=k,
-            wall_s=statistics.median(walls),
-            walls_s=walls,
-            compile_s=compile_s[v, k],
-            memory=memory[v, k],
-            successes=int(out.success.sum()),
-            iterations_median=float(np.median(out.iterations)),
-            iterations_max=int(out.iterations.max()),
-            best_objective=float(np.min(np.where(out.success, out.objective, np.inf))),
-            objectives=[float(f) for f in out.objective],
-            statuses=list(out.status),
-            options={
-                name: getattr(problems[v].options, name)
-                for name in (
-                    "line_search_trials",
-                    "motion_solver",
-                    "motion_hessian",
-                    "batch_loop",
-                    "system_quorum",
-                    "system_share",
-                    "lower_share",
-                    "gather_widths",
-                    "contact_rows",
-                    "max_iterations",
-                )
-            },
-            device=jax.devices()[0].device_kind,
-            chunk=chunk,
-            dtype=args.dtype,
-        )
-        rows.append(row)
-        print(
-            f"{_label(v)} K={k}: {row['wall_s']:.3f} s median of {len(walls)} "
-            f"({', '.join(f'{w:.3f}' for w in walls)}), compile {row['compile_s']:.0f} s, "
-            f"{row['successes']}/{k} succeeded, top-level iterations median {row['iterations_median']:.0f} "
-            f"max {row['iterations_max']}, best objective {row['best_objective']:.7g}",
-            flush=True,
-        )
-        if args.out:  # after every batch, so that a run cut short keeps its finished rows
-            Path(args.out).write_text(json.dumps(rows, indent=1))
+    with _locked(args.timing_lock):
+        rows = []
+        for v, k in batches:
+            runs = []
+            while len(runs) < args.repeats and sum(r.solve_s for r in runs) < args.repeat_seconds:
+                runs.append(solve_starts(problems[v], k, chunk=chunk))
+            out = runs[0]
+            walls = [r.solve_s for r in runs]
+            row = dict(
+                loop=v[0],
+                variant=_label(v),
+                K=k,
+                wall_s=statistics.median(walls),
+                walls_s=walls,
+                compile_s=compile_s[v, k],
+                memory=memory[v, k],
+                successes=int(out.success.sum()),
+                iterations_median=float(np.median(out.iterations)),
+                iterations_max=int(out.iterations.max()),
+                best_objective=float(np.min(np.where(out.success, out.objective, np.inf))),
+                objectives=[float(f) for f in out.objective],
+                statuses=list(out.status),
+                options={
+                    name: getattr(problems[v].options, name)
+                    for name in (
+                        "line_search_trials",
+                        "motion_solver",
+                        "motion_hessian",
+                        "batch_loop",
+                        "system_quorum",
+                        "system_share",
+                        "lower_share",
+                        "gather_widths",
+                        "contact_rows",
+                        "max_iterations",
+                    )
+                },
+                device=jax.devices()[0].device_kind,
+                chunk=chunk,
+                dtype=args.dtype,
+            )
+            rows.append(row)
+            print(
+                f"{_label(v)} K={k}: {row['wall_s']:.3f} s median of {len(walls)} "
+                f"({', '.join(f'{w:.3f}' for w in walls)}), compile {row['compile_s']:.0f} s, "
+                f"{row['successes']}/{k} succeeded, top-level iterations median {row['iterations_median']:.0f} "
+                f"max {row['iterations_max']}, best objective {row['best_objective']:.7g}",
+                flush=True,
+            )
+            if args.out:  # after every batch, so that a run cut short keeps its finished rows
+                Path(args.out).write_text(json.dumps(rows, indent=1))
     for v in variants:
         base = next((r["wall_s"] for r in rows if r["variant"] == _label(v) and r["K"] == 1), None)
         for r in rows:
             if r["variant"] == _label(v) and base:
                 print(f"{_label(v)} K={r['K']}: {r['wall_s'] / base:.2f} x its K = 1")
+
+
+@contextlib.contextmanager
+def _locked(path: str | None):
+    """An exclusive lock on the file `path` while the block runs (none without a path)."""
+    if path is None:
+        yield
+        return
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        yield
 
 
 def _label(variant) -> str:

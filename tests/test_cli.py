@@ -145,6 +145,11 @@ def test_console_script_error_has_no_traceback():
         ("gather_widths = 0", "solver.gather_widths = 0: expected an integer from 1 to 4"),
         ("max_pose_step = 0", "solver.max_pose_step = 0: expected a positive number (rad)"),
         ("max_grasp_step = -0.1", "solver.max_grasp_step = -0.1: expected a positive number (m)"),
+        (
+            "negative_curvature_stretch = 0.5",
+            "solver.negative_curvature_stretch = 0.5: expected a finite number of at least 1 (1: saddle-free Newton's "
+            "step)",
+        ),
         ("max_iterations = 100000", "solver.max_iterations = 100000: expected an integer from 0 to 10000"),
     ],
 )

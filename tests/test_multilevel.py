@@ -945,3 +945,39 @@ def test_flat_loop_refuses_a_share_outside_zero_to_one_and_no_width():
             solve_flat(stack, jnp.zeros((2, N_TOP)), warm, T_PARAMS, TRI_TOLS, **{name: share})
     with pytest.raises(ValueError, match=r"widths = 0: expected a whole number of at least 1"):
         solve_flat(stack, jnp.zeros((2, N_TOP)), warm, T_PARAMS, TRI_TOLS, widths=0)
+
+
+def test_stretched_negative_curvature_steps_walk_a_concave_stretch_in_fewer_iterations():
+    # A double well started on its hump: f'' < 0 for |x1| < 1/sqrt(3), where saddle-free Newton's step -g / |f''|
+    # about doubles x1 per iteration. Stretched 4 times along the negative-curvature eigenvector, the steps leave
+    # the hump sooner and reach the same minimum; a positive-definite matrix's direction is left as it was.
+    def f(x):
+        return 0.25 * x[0] ** 4 - 0.5 * x[0] ** 2 + x[1] ** 2 + 0.1 * x[0] * x[1]
+
+    h = jax.hessian(f)(jnp.array([0.01, 0.0]))
+    lam, vec = np.linalg.eigh(np.asarray(h))
+    assert lam[0] < 0 < lam[1]
+    g = jnp.array([0.3, -0.2])
+    stretched = np.asarray(DenseHessian(negative_stretch=4.0).direction(h, g))
+    expected = -vec @ (np.array([4.0, 1.0]) * (vec.T @ np.asarray(g)) / np.abs(lam))
+    np.testing.assert_allclose(stretched, expected, rtol=1e-12)
+    spd = jnp.array([[2.0, 0.3], [0.3, 1.0]])
+    np.testing.assert_allclose(DenseHessian(negative_stretch=4.0).direction(spd, g), DenseHessian().direction(spd, g))
+
+    def value_fn(x, aux):
+        return f(x), aux, LowerReport(jnp.bool_(True), jnp.int32(0))
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def solve(stretch: float):
+        hessian = DenseHessian(negative_stretch=stretch)
+
+        def system(x, aux):
+            return jax.grad(f)(x), hessian.direction(jax.hessian(f)(x), jax.grad(f)(x))
+
+        return newton_minimize(value_fn, system, jnp.array([0.01, 0.0]), (), 1e-10, NewtonOptions(max_steps=60))[0::2]
+
+    (x_plain, plain), (x_stretched, stretched) = solve(1.0), solve(4.0)
+    assert plain.status == stretched.status == Status.CONVERGED
+    np.testing.assert_allclose(x_stretched, x_plain, atol=1e-8)
+    assert abs(float(x_plain[0])) > 0.9  # one of the wells, not the hump
+    assert int(stretched.iterations) + 2 <= int(plain.iterations), (stretched.iterations, plain.iterations)  # 8 and 11

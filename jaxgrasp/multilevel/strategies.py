@@ -46,16 +46,24 @@ def _total_gradient(objective, solve_below, lowers):
     return total_gradient
 
 
-def clip_eigenvalues(h: jax.Array, rel: float, abs_: float) -> tuple[jax.Array, jax.Array]:
-    """Symmetric eigen-decomposition with |lambda| floored at rel*max|lambda| + abs_.
+def clip_eigenvalues(
+    h: jax.Array, rel: float, abs_: float, negative_stretch: float = 1.0
+) -> tuple[jax.Array, jax.Array]:
+    """Symmetric eigen-decomposition with |lambda| floored at rel*max|lambda| + abs_, and the magnitudes of
+    negative eigenvalues divided by `negative_stretch`.
 
     Taking |lambda| where the approximation has negative curvature keeps the step length set by the
-    curvature's size (as in saddle-free Newton) instead of by the floor.
+    curvature's size (as in saddle-free Newton) instead of by the floor. Along such an eigenvector the objective
+    falls faster than that convex model says, so its full steps are accepted but short, and Newton walks down a
+    concave stretch one short step per iteration; `negative_stretch` > 1 makes those steps longer.
     """
     h = 0.5 * (h + h.T)
     lam, vec = jnp.linalg.eigh(h)
     floor = rel * jnp.max(jnp.abs(lam)) + abs_
-    return jnp.maximum(jnp.abs(lam), floor), vec
+    magnitude = jnp.maximum(jnp.abs(lam), floor)
+    if negative_stretch == 1.0:  # static: the plain saddle-free step traces no extra work
+        return magnitude, vec
+    return jnp.where(lam < 0, magnitude / negative_stretch, magnitude), vec
 
 
 def bounded_step(d: jax.Array, max_step: float, scale: tuple[float, ...] | None = None) -> jax.Array:
@@ -88,6 +96,8 @@ class DenseHessian:
       positive definite).
     - `max_step`: the largest entry a step may have (`bounded_step`; inf: Newton's own step), entry i measured
       as |d_i| * `step_scale`[i] when `step_scale` is given.
+    - `negative_stretch`: factor on the step along eigenvectors of negative curvature (`clip_eigenvalues`; 1:
+      saddle-free Newton's |lambda|). The line search still checks the longer step, and `max_step` bounds it.
     - `exact`: use the exact total Hessian instead (second derivatives through the re-solved lower levels,
       tensor terms included; `exact_system`), floored the same way: quadratic convergence near a minimum, at
       the price of second-order sensitivities of the levels below.
@@ -111,6 +121,7 @@ class DenseHessian:
     eig_abs: float = 1e-9
     max_step: float = float("inf")
     step_scale: tuple[float, ...] | None = None
+    negative_stretch: float = 1.0
     secant: bool = False
     exact: bool = False
     tensor_levels: tuple[int, ...] = ()
@@ -172,8 +183,9 @@ class DenseHessian:
         return jax.grad(phi)(zero), jax.hessian(phi)(zero)
 
     def direction(self, hessian: jax.Array, g: jax.Array) -> jax.Array:
-        """-H^-1 g with H's eigenvalues replaced by their floored magnitudes (a descent direction)."""
-        lam, vec = clip_eigenvalues(hessian, self.eig_rel, self.eig_abs)
+        """-H^-1 g with H's eigenvalues replaced by their floored magnitudes, negative ones divided by
+        `negative_stretch` (a descent direction)."""
+        lam, vec = clip_eigenvalues(hessian, self.eig_rel, self.eig_abs, self.negative_stretch)
         return bounded_step(-(vec @ ((vec.T @ g) / lam)), self.max_step, self.step_scale)
 
     def exact_solve(self, objective, x, lowers, uppers, params, rhs):

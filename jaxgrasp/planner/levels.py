@@ -278,6 +278,7 @@ class PlannerLevels:
                     DenseHessian(
                         max_step=options.max_grasp_step,
                         step_scale=self.top_step_scale(),
+                        negative_stretch=options.negative_curvature_stretch,
                         secant=options.secant,
                         exact=options.exact_hessian,
                         tensor_levels=(1,) if options.keyframe_curvature else (),

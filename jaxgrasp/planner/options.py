@@ -82,6 +82,11 @@ class PlanOptions:
     # ANGLE_LENGTH metres per rad. Far from a minimum a long step makes the line search re-solve the levels
     # below from far away, for each halving.
     max_grasp_step: float = 0.05
+    # top level: factor on the step along directions of negative curvature (`DenseHessian.negative_stretch`; 1:
+    # saddle-free Newton's). Starts turned ~0.25 rad off walk a concave stretch in short full steps: on 64 float32 UR5
+    # starts 4 took 5.00 top-level iterations on average and 8 at most, against 5.44 and 11; but one start each of six
+    # random tasks took as many iterations in all, and one of them ended in a worse minimum (benchmarks/RESULTS.md)
+    negative_curvature_stretch: float = 1.0
     contact_window: int = 2  # steps around a pick/place/handover where the gripper may touch its block
     secant: bool = False  # top level: add a structured secant correction to the paper's Hessian approximation
     exact_hessian: bool = False  # top level: the exact total Hessian (tensor terms included) instead
@@ -180,6 +185,10 @@ def _checked(key: str, value, where: str, error: type):
     if key in ("system_share", "lower_share"):
         if not is_number or not 0 < value <= 1:
             raise refuse("a number greater than 0, at most 1")
+        return float(value)
+    if key == "negative_curvature_stretch":
+        if not is_number or not 1 <= value < math.inf:
+            raise refuse("a finite number of at least 1 (1: saddle-free Newton's step)")
         return float(value)
     if key in ("max_pose_step", "max_grasp_step"):
         if not is_number or not value > 0:
