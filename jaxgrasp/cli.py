@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -300,6 +301,12 @@ def _bench(args) -> int:
     for flag, share in (("--system-share", args.system_share), ("--lower-share", args.lower_share)):
         if share is not None and not 0 < share <= 1:
             raise JaxgraspError(f"{flag} {share:g}: expected a number greater than 0, at most 1")
+    stretch = args.negative_curvature_stretch
+    if stretch is not None and not 1 <= stretch < math.inf:
+        raise JaxgraspError(
+            f"--negative-curvature-stretch {stretch:g}: "
+            "expected a finite number of at least 1 (1: saddle-free Newton's)"
+        )
     screen = _screening(args.screen)
     out = _output_folder(args.out)
     import jax
@@ -330,6 +337,7 @@ def _bench(args) -> int:
         motion_solver=args.motion_solver,
         motion_hessian=args.motion_hessian,
         batch_loop=args.batch_loop,
+        negative_curvature_stretch=args.negative_curvature_stretch,
         system_share=args.system_share,
         lower_share=args.lower_share,
         gather_widths=args.gather_widths,
@@ -452,6 +460,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="starts solved together: one flat loop, or vmapped nested loops in lockstep "
         "(auto: nested up to 16 starts, flat for more; default: the scene's, else auto on a GPU, nested on a CPU)",
+    )
+    p.add_argument(
+        "--negative-curvature-stretch",
+        type=float,
+        default=None,
+        help="top level: factor on the step along directions of negative curvature; 1: saddle-free Newton's "
+        "(default: the scene's, else 1)",
     )
     p.add_argument(
         "--system-share",

@@ -88,8 +88,8 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert line["K"] == K and line["steps"] == 8 and line["dtype"] == "float64"
         assert line["platform"] == "cpu" and line["device_count"] == 1 and line["device_kind"]
         # The CPU defaults: every extra trial costs there, and the banded scans do the least work.
-        settings = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
-        assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "nested")
+        settings = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop", "negative_curvature_stretch")
+        assert tuple(line[s] for s in settings) == (1, "banded", "gauss_newton", "nested", 1.0)
         # the flat loop's, recorded regardless
         assert (line["system_share"], line["lower_share"], line["gather_widths"]) == (0.125, 0.5, 3)
         assert line["success"] == (line["status"] == "converged")
@@ -190,6 +190,10 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--system-share", "0"], "--system-share 0: expected a number greater than 0, at most 1"),
         (["--lower-share", "2"], "--lower-share 2: expected a number greater than 0, at most 1"),
         (["--gather-widths", "5"], "--gather-widths 5: expected integers from 1 to 4"),
+        (
+            ["--negative-curvature-stretch", "0.5"],
+            "--negative-curvature-stretch 0.5: expected a finite number of at least 1 (1: saddle-free Newton's)",
+        ),
         (["--motion-solver", "sparse"], "argument --motion-solver: invalid choice: 'sparse'"),
         (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
         (["--motion-hessian", "bfgs"], "argument --motion-hessian: invalid choice: 'bfgs'"),

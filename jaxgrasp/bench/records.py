@@ -25,6 +25,7 @@ SETTINGS = (
     "motion_solver",
     "motion_hessian",
     "batch_loop",
+    "negative_curvature_stretch",
     "screen",
 )
 

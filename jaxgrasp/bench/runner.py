@@ -40,6 +40,7 @@ class BenchSettings:
     motion_solver: str | None = None  # "banded" or "dense"
     motion_hessian: str | None = None  # "exact" or "gauss_newton"
     batch_loop: str | None = None  # "auto", "flat" or "nested"
+    negative_curvature_stretch: float | None = None  # top level's steps along negative curvature
     # The flat loop's shares and widths (PlanOptions.system_share, lower_share, gather_widths) and the motion
     # level's gathered rows: they change the time, not the results.
     system_share: float | None = None
@@ -109,7 +110,7 @@ def run_bench(
     return write_summary(out, lines, settings_out)
 
 
-SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop")
+SOLVER_SETTINGS = ("line_search_trials", "motion_solver", "motion_hessian", "batch_loop", "negative_curvature_stretch")
 # Recorded in every line but no part of a batch's key: like `chunk`, they change how long a batch takes, not its plans.
 LOOP_SETTINGS = ("system_share", "lower_share", "gather_widths", "contact_rows")
 
