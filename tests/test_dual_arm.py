@@ -326,6 +326,9 @@ def test_the_top_step_bound_counts_angles_at_their_lever_arm(handover):
     problem = handover
     top = problem.levels.problem(problem.options).levels[-1].hessian
     assert top.max_step == problem.options.max_grasp_step == 0.05
+    assert top.negative_stretch == problem.options.negative_curvature_stretch == 1.0  # off unless a scene sets it
+    stretched = problem.options.replace(negative_curvature_stretch=4.0)
+    assert problem.levels.problem(stretched).levels[-1].hessian.negative_stretch == 4.0
     # One grasp per holding arm (x, y, theta), then the handover pose (position, rotation vector).
     grasps = [1.0, 1.0, ANGLE_LENGTH] * problem.layout.num_grasps
     assert list(top.step_scale) == grasps + [1.0, 1.0, 1.0] + [ANGLE_LENGTH] * 3
