@@ -912,7 +912,8 @@ def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_optio
 
 def test_a_traced_top_level_cap_stops_both_loops_where_the_static_cap_does():
     # One program for every cap (screening's first round): the traced `top_steps` must give the iterates of a
-    # stack whose top level has that many `max_steps`, in the nested and the flat loop.
+    # stack whose top level has that many `max_steps`, in the nested and the flat loop. A start stopped by that
+    # cap ends without the Newton system at its last iterate (its continuation computes it): gradient NaN.
     tols = (1e-12, 1e-11, 1e-8)
     starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
     warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
@@ -930,6 +931,9 @@ def test_a_traced_top_level_cap_stops_both_loops_where_the_static_cap_does():
             np.testing.assert_allclose(x, x_expected, rtol=0, atol=1e-12)
         np.testing.assert_allclose(solution.stats.history.objective[:, :4], expected.stats.history.objective)
         assert np.all(np.isnan(solution.stats.history.objective[:, 4:]))  # the buffer is sized by max_steps
+        assert np.all(np.asarray(expected.stats.iterations) == 3)  # every start reaches the cap
+        assert np.all(np.isnan(solution.stats.grad_norm)) and np.all(np.isnan(solution.stats.history.grad_norm[:, 3]))
+        np.testing.assert_allclose(solution.stats.history.grad_norm[:, :3], expected.stats.history.grad_norm[:, :3])
 
 
 def test_flat_loop_refuses_a_middle_level_that_reads_the_levels_below():

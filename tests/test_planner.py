@@ -307,6 +307,8 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
         # The continuation re-solves the levels below at its first point, from their solutions there: the same
         # solutions within the lower tolerances, which moves the objective's ninth digit.
         np.testing.assert_allclose(screened.history["objective"], alone.history["objective"], rtol=1e-8)
+        # The screening round stops without a Newton system at its cap; the continuation's gradient fills that entry.
+        np.testing.assert_allclose(screened.history["grad_norm"], alone.history["grad_norm"], rtol=1e-5)
         np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
 
 

@@ -240,7 +240,8 @@ def solve_flat(
     each of these pieces is compiled at that many batch widths, from its share's down, each 8 times narrower, and an
     iteration computes a piece at the narrowest width that holds every start or lane needing it: once most starts
     are done, the last ones' iterations cost a narrow batch rather than the share's. `top_steps` (traced; None: the
-    top level's `max_steps`) caps the top-level iterations, as in `MultilevelProblem.solve`.
+    top level's `max_steps`) caps the top-level iterations, as in `MultilevelProblem.solve` (a start stopped by a cap
+    below `max_steps` ends without its last Newton system, its gradient NaN).
 
     Returns a `Solution` with a leading start axis, equal (to rounding) to `jax.vmap(problem.solve)`.
     """
@@ -396,12 +397,13 @@ def solve_flat(
 
     # -- the top level's Newton system at an accepted point ------------------------------------------------
     @_scoped("top_iteration_end")
-    def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers) -> _Start:
+    def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers, at_cap=False) -> _Start:
         gnorm = _norm(g_t)
         it = s.it + 1
         previous = s.history.objective[jnp.maximum(s.it, 0)]  # the history holds the previous iterate's objective
         done = stops(opts, tols[top_k], it, g_t, d_t, s.f, previous - s.f, s.step == 1)
         status = jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1))
+        status = jnp.where(at_cap, -1, status)
         status = status.astype(jnp.int32)
         h = s.history
         history = History(
@@ -479,6 +481,12 @@ def solve_flat(
         lanes = lanes_round(state.lanes)
         solved = (starts.phase == _SEARCH) & jnp.all(lanes.current < 0, axis=1)
         starts = _where_rows(solved, jax.vmap(decide)(starts, lanes), starts)
+        if top_steps is not None:  # static; as in `newton_minimize`, no system at a caller's cap (gradient NaN)
+            capped = (starts.phase == _SYSTEM) & (starts.it + 1 >= limit) & (limit < opts.max_steps)
+            unknown = jax.tree.map(lambda a: jnp.full_like(a, jnp.nan), starts.x)
+            no_step = jax.tree.map(jnp.zeros_like, starts.d)
+            stopped = jax.vmap(finish_iteration)(starts, unknown, no_step, starts.memory, starts.d_lowers, capped)
+            starts = _where_rows(capped, stopped, starts)
         waiting = starts.phase == _SYSTEM
         busy = jnp.any((starts.phase == _SEARCH)[:, None] & (lanes.current >= 0))
         quorum = jnp.sum(waiting) >= system_quorum * jnp.sum(starts.phase != _DONE)

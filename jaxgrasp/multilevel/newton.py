@@ -152,7 +152,9 @@ def newton_minimize(
     With `predicts_aux`, `system_fn` also returns, last, the first-order change d_aux of `aux` along d, and a
     trial x + t d is evaluated from the warm start aux + t d_aux instead of aux (a predictor for the levels below).
     Stops when ||g|| <= tol, or after `step_limit` iterations (traced, at most `options.max_steps`, which sizes the
-    history: one program serves every cap). Returns the minimiser, its `aux`, and statistics with the history.
+    history: one program serves every cap). A start stopped by a `step_limit` below `max_steps` ends without the
+    Newton system at its last iterate: its gradient is NaN and its status MAX_STEPS (a caller that continues it
+    computes the system there). Returns the minimiser, its `aux`, and statistics with the history.
 
     Each function has a single call site: iteration 0 is a zero step (d = 0 is accepted against f = +inf),
     which evaluates the initial point. Nested levels are traced (and compiled) once instead of twice.
@@ -273,20 +275,32 @@ def newton_minimize(
         t, _, accepted, x_t, f_t, (aux_t, ok_t), iters, *_ = jax.lax.while_loop(cond, body, init)
         return t, accepted, x_t, f_t, aux_t, ok_t, iters
 
+    def system(s: State, x_t, aux_t):
+        out = system_fn(x_t, aux_t) if memory0 is None else system_fn(x_t, aux_t, s.memory)
+        return out[0], out[1], () if memory0 is None else out[2], out[-1] if predicts_aux else s.d_aux
+
+    def no_system(s: State, x_t, aux_t):  # the gradient is not known: NaN
+        return jax.tree.map(lambda a: jnp.full_like(a, jnp.nan), x_t), zeros, s.memory, s.d_aux
+
     def body(s: State):
         t, accepted, x_t, f_t, aux_t, ok_t, iters = line_search(s)
-        out = system_fn(x_t, aux_t) if memory0 is None else system_fn(x_t, aux_t, s.memory)
-        g_t, d_t = out[:2]
-        memory_t = () if memory0 is None else out[2]
-        d_aux_t = out[-1] if predicts_aux else s.d_aux
-        gnorm = _norm(g_t)
         it = s.it + 1
+        # At a caller's cap (`step_limit` below `max_steps`: a screening round, continued by the caller, which
+        # computes the system there anyway) the last iterate's system would serve only the stopping test.
+        if step_limit is None:  # static
+            at_cap = jnp.bool_(False)
+            g_t, d_t, memory_t, d_aux_t = system(s, x_t, aux_t)
+        else:
+            at_cap = (it >= limit) & (limit < options.max_steps)
+            g_t, d_t, memory_t, d_aux_t = jax.lax.cond(at_cap, no_system, system, s, x_t, aux_t)
+        gnorm = _norm(g_t)
         failed = jnp.where(it == 0, Status.NONFINITE, Status.LINE_SEARCH_FAILED)
         done = stops(options, tol, it, g_t, d_t, f_t, s.f - f_t, t == 1)
+        finite = jnp.isfinite(gnorm) | at_cap
         status = jnp.where(
             ~accepted,
             failed,
-            jnp.where(~jnp.isfinite(gnorm), Status.NONFINITE, jnp.where(done, Status.CONVERGED, -1)),
+            jnp.where(~finite, Status.NONFINITE, jnp.where(done & ~at_cap, Status.CONVERGED, -1)),
         ).astype(jnp.int32)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(accepted, a, b), new, old)  # noqa: E731
         h = s.history

@@ -35,7 +35,8 @@ class Screening:
 
     `iterations = 0` ranks the starts by their objective at the start guess, with the levels below solved for
     it: the cheapest screen. A start's first lower-level solve and first top-level iteration, from home and
-    straight lines, are over half its solve; this round spends the first of them only.
+    straight lines, are over half its solve; this round spends the first of them only (a round stopped by its cap
+    computes no top-level Newton system at its last iterate: the kept starts' continuations do).
     """
 
     iterations: int
@@ -129,13 +130,14 @@ def merge(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> So
 
 
 def _joined_history(screened: SolveOutput, continued: SolveOutput, kept: np.ndarray) -> History:
-    # Entry 0 of a continued history re-evaluates the screening's last iterate: it is dropped. The screening
+    # Entry 0 of a continued history re-evaluates the screening's last iterate: it is dropped, except for its
+    # gradient norm, which the screening round leaves NaN there (no Newton system at its cap). The screening
     # round's history has the full solve's length; only its first `iterations + 1` entries were written.
     k = screened.history.objective.shape[0]
     first = int(np.max(screened.iterations)) + 1
     length = first + continued.history.objective.shape[1] - 1
     joined = []
-    for a, b in zip(screened.history, continued.history, strict=True):
+    for name, a, b in zip(History._fields, screened.history, continued.history, strict=True):
         a, b = np.asarray(a), np.asarray(b)
         fill = 0 if np.issubdtype(a.dtype, np.integer) else np.nan
         rows = np.full((k, length), fill, dtype=a.dtype)
@@ -144,5 +146,7 @@ def _joined_history(screened: SolveOutput, continued: SolveOutput, kept: np.ndar
             used = int(screened.iterations[i]) + 1
             rows[i, used:] = fill
             rows[i, used : used + b.shape[1] - 1] = b[j, 1:]
+            if name == "grad_norm":
+                rows[i, used - 1] = b[j, 0]
         joined.append(rows)
     return History(*joined)
