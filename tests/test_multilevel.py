@@ -910,30 +910,36 @@ def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_optio
         assert len(set(np.asarray(nested.stats.iterations).tolist())) > 1  # the starts stop at different iterations
 
 
-def test_a_traced_top_level_cap_stops_both_loops_where_the_static_cap_does():
+@pytest.mark.parametrize("hessian", [DenseHessian(), DenseHessian(secant=True)], ids=["dense", "secant"])
+def test_a_traced_top_level_cap_stops_both_loops_where_the_static_cap_does(hessian):
     # One program for every cap (screening's first round): the traced `top_steps` must give the iterates of a
     # stack whose top level has that many `max_steps`, in the nested and the flat loop. A start stopped by that
-    # cap ends without the Newton system at its last iterate (its continuation computes it): gradient NaN.
+    # cap ends without the Newton system at its last iterate (its continuation computes it): gradient NaN, the
+    # secant's memory carried through the skipped system unchanged.
     tols = (1e-12, 1e-11, 1e-8)
     starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
     warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
-    static = flat_stack(NewtonOptions(max_steps=3), DenseHessian())
-    traced = flat_stack(NewtonOptions(max_steps=40), DenseHessian())
+    static = flat_stack(NewtonOptions(max_steps=3), hessian)
+    traced = flat_stack(NewtonOptions(max_steps=40), hessian)
     expected = jax.jit(jax.vmap(static.solve, in_axes=(0, 0, None, None)))(starts, warm, T_PARAMS, tols)
     cap = jnp.int32(3)
     nested = jax.jit(jax.vmap(traced.solve, in_axes=(0, 0, None, None, None)))(starts, warm, T_PARAMS, tols, cap)
     flat = jax.jit(solve_flat, static_argnums=(0, 5))(traced, starts, warm, T_PARAMS, tols, 0.0, cap)
+    # One start unbatched (a CPU's path): there the skipped system is a real branch, not a select.
+    first = jax.tree.map(lambda a: a[0], (starts, warm))
+    alone = jax.tree.map(lambda a: a[None], jax.jit(traced.solve)(*first, T_PARAMS, tols, cap))
     assert np.any(np.asarray(expected.stats.status) == Status.MAX_STEPS)  # the cap stops some starts
-    for solution in (nested, flat):
+    for solution in (nested, flat, alone):
+        expected_k = jax.tree.map(lambda a, k=solution.stats.status.shape[0]: a[:k], expected)
         for name in ("status", "iterations", "lower_iterations"):
-            np.testing.assert_array_equal(getattr(solution.stats, name), getattr(expected.stats, name), err_msg=name)
-        for x, x_expected in zip(solution.xs, expected.xs, strict=True):
+            np.testing.assert_array_equal(getattr(solution.stats, name), getattr(expected_k.stats, name), err_msg=name)
+        for x, x_expected in zip(solution.xs, expected_k.xs, strict=True):
             np.testing.assert_allclose(x, x_expected, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(solution.stats.history.objective[:, :4], expected.stats.history.objective)
+        np.testing.assert_allclose(solution.stats.history.objective[:, :4], expected_k.stats.history.objective)
         assert np.all(np.isnan(solution.stats.history.objective[:, 4:]))  # the buffer is sized by max_steps
         assert np.all(np.asarray(expected.stats.iterations) == 3)  # every start reaches the cap
         assert np.all(np.isnan(solution.stats.grad_norm)) and np.all(np.isnan(solution.stats.history.grad_norm[:, 3]))
-        np.testing.assert_allclose(solution.stats.history.grad_norm[:, :3], expected.stats.history.grad_norm[:, :3])
+        np.testing.assert_allclose(solution.stats.history.grad_norm[:, :3], expected_k.stats.history.grad_norm[:, :3])
 
 
 def test_flat_loop_refuses_a_middle_level_that_reads_the_levels_below():
