@@ -481,13 +481,12 @@ def solve_flat(
         lanes = lanes_round(state.lanes)
         solved = (starts.phase == _SEARCH) & jnp.all(lanes.current < 0, axis=1)
         starts = _where_rows(solved, jax.vmap(decide)(starts, lanes), starts)
-        if top_steps is not None:  # static; as in `newton_minimize`, no system at a caller's cap (gradient NaN)
-            capped = (starts.phase == _SYSTEM) & (starts.it + 1 >= limit) & (limit < opts.max_steps)
-            unknown = jax.tree.map(lambda a: jnp.full_like(a, jnp.nan), starts.x)
-            no_step = jax.tree.map(jnp.zeros_like, starts.d)
-            stopped = jax.vmap(finish_iteration)(starts, unknown, no_step, starts.memory, starts.d_lowers, capped)
-            starts = _where_rows(capped, stopped, starts)
         waiting = starts.phase == _SYSTEM
+        # As in `newton_minimize`: at a caller's cap a start ends without its system (gradient NaN).
+        capped = jnp.zeros_like(waiting)
+        if top_steps is not None:  # static
+            capped = waiting & (starts.it + 1 >= limit) & (limit < opts.max_steps)
+        waiting = waiting & ~capped
         busy = jnp.any((starts.phase == _SEARCH)[:, None] & (lanes.current >= 0))
         quorum = jnp.sum(waiting) >= system_quorum * jnp.sum(starts.phase != _DONE)
         run = jnp.any(waiting) & (quorum | ~busy)
@@ -495,7 +494,12 @@ def solve_flat(
         kept = (starts.g, starts.d, starts.memory, starts.d_lowers)
         systems_of = lambda rows: jax.vmap(systems)(jax.tree.map(lambda a: a[rows], starts))  # noqa: E731
         (g, d, memory, d_lowers), finished = _gathered(waiting & run, starts.waited, system_widths, systems_of, kept)
-        starts = _where_rows(finished, jax.vmap(finish_iteration)(starts, g, d, memory, d_lowers), starts)
+        if top_steps is not None:
+            g = _where_rows(capped, jax.tree.map(lambda a: jnp.full_like(a, jnp.nan), g), g)
+            d = _where_rows(capped, jax.tree.map(jnp.zeros_like, d), d)
+            finished = finished | capped
+        ended = jax.vmap(finish_iteration)(starts, g, d, memory, d_lowers, capped)
+        starts = _where_rows(finished, ended, starts)
         starts = starts._replace(waited=jnp.where(starts.phase == _SYSTEM, starts.waited + 1, 0))
         relaunch = (solved | finished) & (starts.phase == _SEARCH)
         lanes = _where_rows(relaunch, jax.vmap(launch_round)(starts), lanes)
