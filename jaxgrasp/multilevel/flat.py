@@ -397,7 +397,7 @@ def solve_flat(
 
     # -- the top level's Newton system at an accepted point ------------------------------------------------
     @_scoped("top_iteration_end")
-    def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers, at_cap=False) -> _Start:
+    def finish_iteration(s: _Start, g_t, d_t, memory_t, d_lowers, at_cap) -> _Start:
         gnorm = _norm(g_t)
         it = s.it + 1
         previous = s.history.objective[jnp.maximum(s.it, 0)]  # the history holds the previous iterate's objective
