@@ -29,9 +29,9 @@ import time
 from pathlib import Path
 
 # The solver's scopes: `flat_` for the pieces of the flat loop (`multilevel.flat`; a kernel outside every one is
-# loop control), `level_solve_` for a level's Newton loop (nested loops), `level_` for the parts of a level's
-# Newton system.
-_SCOPE = re.compile(r"\b(?:flat|level)_\w+")
+# loop control), `plan_` for the planner's own pieces around it (the cold start's keyframes, the diagnostics),
+# `level_solve_` for a level's Newton loop (nested loops), `level_` for the parts of a level's Newton system.
+_SCOPE = re.compile(r"\b(?:flat|plan|level)_\w+")
 _NAME = re.compile(r"^\s*(ROOT\s+)?%([\w.\-]+) = ")
 _HEADER = re.compile(r"^(?:ENTRY\s+)?%([\w.\-]+) ")
 _OP_NAME = re.compile(r'op_name="([^"]*)"')
@@ -118,11 +118,11 @@ def self_seconds(events: list[dict]) -> list[float]:
 def scope_of(op_name: str) -> tuple[str, str]:
     """The solver piece of a name stack, and the chain of every solver scope in it (`flat_*`, `level_*`) with the
     operation at its end (`flat_top_system/level_sensitivities/level_exact_blocks/dot_general`). The piece is
-    the flat loop's scope (`flat_round_motion`; transformations wrap a scope's name: `vmap(flat_round_motion)`),
-    else the innermost level solve's (`level_solve_motion`, nested loops)."""
+    the flat loop's or the planner's scope (`flat_round_motion`, `plan_cold_start`; transformations wrap a scope's
+    name: `vmap(flat_round_motion)`), else the innermost level solve's (`level_solve_motion`, nested loops)."""
     parts = op_name.split("/")
     scopes = list(dict.fromkeys(m.group(0) for part in parts for m in _SCOPE.finditer(part)))
-    flat = [scope for scope in scopes if scope.startswith("flat_")]
+    flat = [scope for scope in scopes if scope.startswith(("flat_", "plan_"))]
     nested = [scope for scope in scopes if scope.startswith("level_solve_")]
     if not (flat or nested):
         return "(loop control)", "(loop control)/" + parts[-1]
@@ -146,18 +146,22 @@ def _rows(table: dict, top: int | None = None) -> list[list]:
     return rows if top is None else rows[:top]
 
 
-def profile(problem, k: int, top: int, out_dir: Path | None = None) -> dict:
+def profile(problem, k: int, top: int, out_dir: Path | None = None, screen=None) -> dict:
+    """One batch's row. With `screen`, both rounds of a screened batch run under the trace; the kept starts'
+    continuation is a program of its own, and its kernels are attributed by the K-start program's names (a
+    fusion's name can mean another piece there: a small error, those starts being few)."""
     import jax
 
     from jaxgrasp.planner.batch import program_text, solve_starts
 
-    first = solve_starts(problem, k)  # compiles
+    first = solve_starts(problem, k, screen=screen)  # compiles; the first solve after a compile is slower
+    timed = solve_starts(problem, k, screen=screen)
     text = program_text(problem, k)
     names = op_names(text)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
-            out = solve_starts(problem, k)
+            out = solve_starts(problem, k, screen=screen)
         wall = time.perf_counter() - t0
         events = device_events(Path(tmp))
     per_name = collections.defaultdict(lambda: [0, 0.0])
@@ -177,7 +181,8 @@ def profile(problem, k: int, top: int, out_dir: Path | None = None) -> dict:
     return dict(
         K=k,
         compile_s=first.compile_s,
-        solve_s=first.solve_s,  # untraced: the profiler slows the host side down
+        first_solve_s=first.solve_s,
+        solve_s=timed.solve_s,  # untraced: the profiler slows the host side down
         wall_traced_s=wall,
         device_busy_s=busy_seconds(events),
         kernels=len(events),
@@ -211,6 +216,9 @@ def main() -> None:
         default=None,
         help="top-level cap (default: the scene's; a trace holds each kernel)",
     )
+    parser.add_argument(
+        "--screen", default=None, metavar="ITERATIONS:KEEP", help="profile a screened batch (jaxgrasp bench --screen)"
+    )
     parser.add_argument("--top", type=int, default=8, help="kernels listed per run")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
     parser.add_argument(
@@ -223,8 +231,10 @@ def main() -> None:
         jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
+    from jaxgrasp.planner import Screening
     from jaxgrasp.scene import with_steps
 
+    screen = Screening.parse(args.screen) if args.screen else None
     (scene,) = load_suite([args.scene], 0, args.steps)
     if args.steps is not None:
         scene = with_steps(scene, args.steps)
@@ -241,10 +251,12 @@ def main() -> None:
         )
         problem = bench_problem(scene, settings)
         for k in args.starts:
-            row = dict(line_search_trials=m, motion_solver=solver, **profile(problem, k, args.top, args.dump))
+            row = profile(problem, k, args.top, args.dump, screen)
+            row = dict(line_search_trials=m, motion_solver=solver, screen=args.screen, **row)
             rows.append(row)
             print(
-                f"m={m} {solver} K={k}: solve {row['solve_s']:.3f} s (compile {row['compile_s']:.1f} s), device busy "
+                f"m={m} {solver} K={k}: solve {row['solve_s']:.3f} s (first {row['first_solve_s']:.3f} s, compile "
+                f"{row['compile_s']:.1f} s), device busy "
                 f"{row['device_busy_s']:.3f} s of {row['wall_traced_s']:.3f} s traced, {row['kernels']} kernels "
                 f"({row['kernels_per_iteration']:.0f} per top-level iteration, {row['top_iterations_max']} "
                 f"iterations), {row['successes']}/{k} succeeded, best objective {min(row['objectives']):.7g}",

@@ -129,7 +129,8 @@ def solve_core(
 
 def cold_lower_start(levels, options, arrays, weights, x_top0, x_pose0, motion_offset=None):
     """(x_motion0, x_pose0) for a grasp guess: its keyframes solved, joined by straight lines, plus the offset."""
-    x_motion0, x_pose0 = lower_warm_start(levels, options, arrays, weights, x_top0, x_pose0)
+    with jax.named_scope("plan_cold_start"):  # a profile attributes the kernels to it (benchmarks/profile_starts.py)
+        x_motion0, x_pose0 = lower_warm_start(levels, options, arrays, weights, x_top0, x_pose0)
     if motion_offset is not None:
         x_motion0 = x_motion0 + jnp.where(arrays.pinned, 0.0, motion_offset)
     return x_motion0, x_pose0
@@ -180,7 +181,8 @@ def solve_group(
 
 def _output(levels, arrays, weights, sol: Solution) -> SolveOutput:
     x_motion, x_pose, x_top = sol.xs
-    d = diagnostics(levels, arrays, weights, x_top, x_pose, x_motion)
+    with jax.named_scope("plan_diagnostics"):
+        d = diagnostics(levels, arrays, weights, x_top, x_pose, x_motion)
     return SolveOutput(
         x_top=x_top,
         x_pose=x_pose,
