@@ -27,6 +27,9 @@ import re
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
 
 # The solver's scopes: `flat_` for the pieces of the flat loop (`multilevel.flat`; a kernel outside every one is
 # loop control), `plan_` for the planner's own pieces around it (the cold start's keyframes, the diagnostics),
@@ -146,22 +149,48 @@ def _rows(table: dict, top: int | None = None) -> list[list]:
     return rows if top is None else rows[:top]
 
 
-def profile(problem, k: int, top: int, out_dir: Path | None = None, screen=None) -> dict:
-    """One batch's row. With `screen`, both rounds of a screened batch run under the trace; the kept starts'
-    continuation is a program of its own, and its kernels are attributed by the K-start program's names (a
-    fusion's name can mean another piece there: a small error, those starts being few)."""
+class _Round(NamedTuple):
+    objective: np.ndarray
+    iterations: np.ndarray
+    success: None  # a round stopped by its cap is not judged
+    compile_s: float
+    solve_s: float
+
+
+def _solver(problem, k: int, screen_round: int | None):
+    """solve() -> the batch's outputs: `solve_starts`, or with `screen_round` only the first round of a screened
+    batch (every start capped at that many top-level iterations; the full solve's program, the cap traced). The
+    kept starts' continuation is left out: a few starts' solve, timed apart before (one start, about 0.07 s)."""
+    from jaxgrasp.planner.batch import _cold, _devices_and_chunk, _prepare, solve_starts
+
+    if screen_round is None:
+        return lambda: solve_starts(problem, k)
+    devices, chunk = _devices_and_chunk(k, None, "auto")
+    run, compile_s = _prepare(problem, screen_round, devices, chunk, _cold(problem, *problem.start_guesses(k)))
+
+    def solve():
+        t0 = time.perf_counter()
+        out = run()
+        return _Round(out.objective, out.iterations, None, compile_s, time.perf_counter() - t0)
+
+    return solve
+
+
+def profile(problem, k: int, top: int, out_dir: Path | None = None, screen_round: int | None = None) -> dict:
+    """One batch's row (`screen_round`: its screening round alone, `_solver`)."""
     import jax
 
-    from jaxgrasp.planner.batch import program_text, solve_starts
+    from jaxgrasp.planner.batch import program_text
 
-    first = solve_starts(problem, k, screen=screen)  # compiles; the first solve after a compile is slower
-    timed = solve_starts(problem, k, screen=screen)
+    solve = _solver(problem, k, screen_round)
+    first = solve()  # the first solve after a compile is slower than the next ones
+    timed = solve()
     text = program_text(problem, k)
     names = op_names(text)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
-            out = solve_starts(problem, k, screen=screen)
+            out = solve()
         wall = time.perf_counter() - t0
         events = device_events(Path(tmp))
     per_name = collections.defaultdict(lambda: [0, 0.0])
@@ -189,7 +218,7 @@ def profile(problem, k: int, top: int, out_dir: Path | None = None, screen=None)
         top_iterations_max=iterations,
         top_iterations_median=float(sorted(out.iterations)[len(out.iterations) // 2]),
         kernels_per_iteration=len(events) / max(iterations, 1),
-        successes=int(out.success.sum()),
+        successes=None if out.success is None else int(out.success.sum()),
         objectives=[float(f) for f in out.objective],
         costliest=_rows(per_name, top),
         scopes=_rows(coarse),
@@ -217,7 +246,11 @@ def main() -> None:
         help="top-level cap (default: the scene's; a trace holds each kernel)",
     )
     parser.add_argument(
-        "--screen", default=None, metavar="ITERATIONS:KEEP", help="profile a screened batch (jaxgrasp bench --screen)"
+        "--screen-round",
+        type=int,
+        default=None,
+        metavar="ITERATIONS",
+        help="profile only the first round of a screened batch (jaxgrasp bench --screen ITERATIONS:KEEP)",
     )
     parser.add_argument("--top", type=int, default=8, help="kernels listed per run")
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
@@ -231,10 +264,8 @@ def main() -> None:
         jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
-    from jaxgrasp.planner import Screening
     from jaxgrasp.scene import with_steps
 
-    screen = Screening.parse(args.screen) if args.screen else None
     (scene,) = load_suite([args.scene], 0, args.steps)
     if args.steps is not None:
         scene = with_steps(scene, args.steps)
@@ -251,8 +282,8 @@ def main() -> None:
         )
         problem = bench_problem(scene, settings)
         for k in args.starts:
-            row = profile(problem, k, args.top, args.dump, screen)
-            row = dict(line_search_trials=m, motion_solver=solver, screen=args.screen, **row)
+            row = profile(problem, k, args.top, args.dump, args.screen_round)
+            row = dict(line_search_trials=m, motion_solver=solver, screen_round=args.screen_round, **row)
             rows.append(row)
             print(
                 f"m={m} {solver} K={k}: solve {row['solve_s']:.3f} s (first {row['first_solve_s']:.3f} s, compile "
