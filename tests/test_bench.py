@@ -98,6 +98,7 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert np.isfinite(line["objective"]) and 0 <= line["iterations"] <= 2
         assert line["time_per_start_s"] == pytest.approx(line["wall_s"] / K)
         assert line["compile_s"] >= 0 and line["ik_max_mm"] >= 0
+        assert line["screen_round_s"] is None and line["screen_round_s_repeats"] is None  # unscreened
     # The second scene reuses the first one's compiled solve (same layout, obstacles padded).
     assert lines[0]["compile_s"] > 0 and lines[-1]["compile_s"] == 0
     with (unsharded / "summary.csv").open() as f:

@@ -1,12 +1,14 @@
 """Screened multi-start bookkeeping: which starts go on, and how their two rounds join (no solves here: the
 planner tests check a screened solve against the uninterrupted one)."""
 
+import time
+
 import numpy as np
 import pytest
 
 from jaxgrasp.multilevel import History
 from jaxgrasp.planner.result import STATUS_NAMES
-from jaxgrasp.planner.screening import SCREENED_OUT, Screening, kept_starts, merge
+from jaxgrasp.planner.screening import SCREENED_OUT, Screening, kept_starts, merge, solve_screened
 from jaxgrasp.planner.solve import SolveOutput
 
 
@@ -64,6 +66,26 @@ def test_kept_starts_join_both_rounds_the_others_are_screened_out():
     np.testing.assert_array_equal(out.history.objective[2, :2], [5.0, 4.0])
     assert np.isnan(out.history.objective[2, 2:]).all() and out.history.lower_iterations[2, 2:].tolist() == [0] * 6
     assert out.history.lower_iterations[3].tolist() == [3] * 8
+
+
+def test_a_screened_solve_reports_its_screening_round_apart():
+    # Fake rounds that take known times: the round's time is its own, within the solve's, and both programs are
+    # prepared (compiled) before the clock starts.
+    screened = _output(4, 2, objective=[4.0, 1.0, 3.0, 2.0], iterations=[2, 2, 1, 2], status=[1, 1, 0, 1])
+    continued = _output(2, 5, objective=[0.5, 0.25], iterations=[3, 5], status=[0, 1])
+    calls = []
+
+    def prepare(cap, starts):
+        calls.append((cap, starts[0].shape[0], starts[4]))
+        if cap is not None:
+            return lambda: time.sleep(0.05) or screened, 2.0
+        return lambda: time.sleep(0.1) or continued, 3.0
+
+    starts = (np.zeros((4, 3)), np.zeros((4, 6)), np.zeros((4, 5, 6)), np.zeros((4, 5, 6)), False)
+    result = solve_screened(prepare, starts, Screening(2, 2))
+    assert calls == [(2, 4, False), (None, 2, False), (None, 2, True)]  # the continuation: kept starts, warm
+    assert result.compile_s == 5.0 and 0.05 <= result.round_s and result.round_s + 0.1 <= result.solve_s
+    assert result.output.objective.tolist() == [0.5, 0.25, 3.0, 2.0]  # kept: start 0 (the default) and the best, 1
 
 
 @pytest.mark.parametrize(

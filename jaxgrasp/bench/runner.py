@@ -95,10 +95,12 @@ def run_bench(
                     lines = _batch_lines(problem, scene, k, settings, context)
                     records.append_batch(path, lines)
                     kept += lines
-                    n_ok = sum(line["success"] for line in lines)
+                    n_ok, first = sum(line["success"] for line in lines), lines[0]
+                    round_s = first["screen_round_s"]
+                    screening = "" if round_s is None else f", {round_s:.3f} s screening"
                     log(
-                        f"{scene.name} K={k}: {n_ok}/{k} succeeded, {lines[0]['wall_s']:.3f} s "
-                        f"({lines[0]['time_per_start_s']:.4f} s per start), compile {lines[0]['compile_s']:.1f} s"
+                        f"{scene.name} K={k}: {n_ok}/{k} succeeded, {first['wall_s']:.3f} s{screening} "
+                        f"({first['time_per_start_s']:.4f} s per start), compile {first['compile_s']:.1f} s"
                     )
                 bar.update()
     wanted = {
@@ -140,9 +142,13 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
     def solve():
         return solve_starts(problem, k, devices=devices, chunk=settings.chunk, screen=settings.screen)
 
-    out = solve()
-    timings = [out.solve_s] + [solve().solve_s for _ in range(settings.repeats - 1)]
+    runs = [solve()]
+    runs += [solve() for _ in range(settings.repeats - 1)]
+    out = runs[0]
+    timings = [run.solve_s for run in runs]
     wall = statistics.median(timings)
+    rounds = [run.screen_round_s for run in runs]  # a screened batch's screening round alone; None unscreened
+    round_s = None if rounds[0] is None else statistics.median(rounds)
     return [
         dict(
             scene=scene.name,
@@ -162,6 +168,8 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             time_per_start_s=wall / k,
             compile_s=out.compile_s,
             solve_s_repeats=timings,
+            screen_round_s=round_s,
+            screen_round_s_repeats=None if round_s is None else rounds,
             steps=scene.steps,
             **dict(context, device_count=len(devices)),
             **{name: getattr(problem.options, name) for name in (*SOLVER_SETTINGS, *LOOP_SETTINGS)},

@@ -25,6 +25,7 @@ CSV_COLUMNS = (
     "best_objective",
     "median_objective",
     "wall_s",
+    "screen_round_s",
     "time_per_start_s",
     "compile_s",
     *(f"best_of_{k}" for k in PREFIXES),
@@ -55,6 +56,7 @@ def batch_rows(lines: list[dict]) -> list[dict]:
                 best_objective=_best(group),
                 median_objective=statistics.median(objectives) if objectives else None,
                 wall_s=group[0]["wall_s"],
+                screen_round_s=group[0].get("screen_round_s"),  # lines written before it have none
                 time_per_start_s=group[0]["time_per_start_s"],
                 compile_s=group[0]["compile_s"],
                 **{f"best_of_{p}": _best(group[:p]) if p in measured else None for p in PREFIXES},

@@ -47,6 +47,7 @@ class StartsOutput:
     compile_s: float  # compiling the batched solve (0 when this batch shape was compiled before)
     solve_s: float  # running it, to the last start's end (block_until_ready)
     num_devices: int
+    screen_round_s: float | None = None  # a screened batch's screening round alone, within solve_s
 
     @property
     def success(self) -> np.ndarray:
@@ -72,6 +73,7 @@ def solve_starts(
     devices, chunk = _devices_and_chunk(starts, devices, chunk)
     guesses, offsets = problem.start_guesses(starts)
     cold = _cold(problem, guesses, offsets)
+    round_s = None
     if screen is None or starts <= screen.keep:
         solve, compile_s = _prepare(problem, None, devices, chunk, cold)
         t0 = time.perf_counter()
@@ -82,7 +84,7 @@ def solve_starts(
         def prepare(cap, start):
             return _prepare(problem, cap, devices[: start[0].shape[0]], chunk, start)
 
-        out, compile_s, solve_s = solve_screened(prepare, cold, screen)
+        out, compile_s, solve_s, round_s = solve_screened(prepare, cold, screen)
     ik_mm, ik_deg = 1e3 * out.ik_position_error, np.degrees(out.ik_angle_error)
     min_clearance = out.clearance.min(axis=1)
     status = tuple(_status(int(out.status[i]), feasible(ik_mm[i], ik_deg[i], min_clearance[i])) for i in range(starts))
@@ -99,6 +101,7 @@ def solve_starts(
         compile_s=compile_s,
         solve_s=solve_s,
         num_devices=len(devices),
+        screen_round_s=round_s,
     )
 
 

@@ -182,7 +182,7 @@ class PlanningProblem:
         """
         start = self._starts(starts, x_top0, warm)
         if checked_screen(screen) is not None and start[0].shape[0] > screen.keep:
-            out, compile_s, elapsed = solve_screened(self._prepare, start, screen)
+            out, compile_s, elapsed, _ = solve_screened(self._prepare, start, screen)
             return self._result(out, elapsed, compile_s)
         solve, compile_s = self._prepare(None, start)
         t0 = time.perf_counter()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -71,23 +72,32 @@ Starts = tuple
 Prepare = Callable[[int | None, Starts], tuple[Callable[[], SolveOutput], float]]
 
 
-def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> tuple[SolveOutput, float, float]:
-    """Both rounds of a screened multi-start: (every start's merged output, compile seconds, solve seconds).
+class ScreenedSolve(NamedTuple):
+    output: SolveOutput  # every start's: the kept ones continued, the others as screening left them
+    compile_s: float
+    solve_s: float  # both rounds and the selection between them
+    round_s: float  # the screening round alone, to its outputs on the host (within solve_s)
+
+
+def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> ScreenedSolve:
+    """Both rounds of a screened multi-start.
 
     Both rounds are compiled before the clock starts: the second round's shapes do not depend on the
-    first round's values (the cap is a traced argument, so rounds of the same shape share one program). The solve
-    time covers both rounds and the selection between them.
+    first round's values (the cap is a traced argument, so rounds of the same shape share one program). The
+    round's own time is reported apart, since the kept starts' continuation is another program, whose time
+    need not follow from one start's (benchmarks/RESULTS.md, GPU).
     """
     first_round, compile_s = prepare(screen.iterations, starts)
     placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
     compile_s += prepare(None, placeholder)[1]
     t0 = time.perf_counter()
     screened = first_round()
+    round_s = time.perf_counter() - t0
     kept = kept_starts(screened.objective, screen.keep)
     trajectory = screened.trajectory[kept]
     warm = (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
     continued = prepare(None, warm)[0]()
-    return merge(screened, continued, kept), compile_s, time.perf_counter() - t0
+    return ScreenedSolve(merge(screened, continued, kept), compile_s, time.perf_counter() - t0, round_s)
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
