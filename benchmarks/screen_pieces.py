@@ -1,0 +1,120 @@
+"""Where a screened batch's time goes: its screening round and its kept starts' continuation, each timed alone
+and then in turn as `--screen` runs them.
+
+A screened batch (`jaxgrasp bench --screen ITERATIONS:KEEP`) runs two programs: the round, K starts capped at
+ITERATIONS top-level iterations, and the continuation, the KEEP kept starts warm-started from where the round left
+them. On an H100 the round of 1024 starts took 0.17 s, but the batch took about 1.1 s (RESULTS.md). This script
+tells whether the continuation is slow on its own or only when it runs after the round. The second case would
+mean its program pays a first run each time, for example CUDA graphs updated for new buffer addresses. Rerun with
+`XLA_FLAGS=--xla_gpu_enable_command_buffer=` to compare without them.
+
+Both programs compile at once in two threads. `jaxgrasp bench --screen` compiles them one after the other, which on
+a GPU takes longer than a device call may run. (On a CPU both rounds are the one-start program, compiled twice
+here.)
+
+    python3 benchmarks/screen_pieces.py --platform gpu --dtype float32 --starts 1024 --screen 0:2 --repeats 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default="ur5_pick_place", help="bundled scene name or .toml path")
+    parser.add_argument("--starts", type=int, default=1024)
+    parser.add_argument("--screen", default="0:2", metavar="ITERATIONS:KEEP")
+    parser.add_argument("--steps", type=int, default=None, help="n (default: the scene's own)")
+    parser.add_argument("--dtype", choices=("float32", "float64"), default="float32")
+    parser.add_argument("--platform", choices=("cpu", "gpu"), default=None)
+    parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument("--out", default=None, help="write the timings as JSON here")
+    args = parser.parse_args()
+    import jax
+
+    if args.platform:
+        jax.config.update("jax_platforms", {"cpu": "cpu", "gpu": "cuda"}[args.platform])
+    jax.config.update("jax_enable_x64", args.dtype == "float64")
+    from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
+    from jaxgrasp.planner import Screening
+    from jaxgrasp.planner.batch import _cold, _devices_and_chunk, _prepare
+    from jaxgrasp.planner.screening import kept_starts
+
+    screen = Screening.parse(args.screen)
+    k = args.starts
+    (scene,) = load_suite([args.scene], 0, args.steps)
+    problem = bench_problem(scene, BenchSettings((k,)))
+    devices, chunk = _devices_and_chunk(k, None, "auto")
+    cold = _cold(problem, *problem.start_guesses(k))
+    placeholder = (*(a[: screen.keep] for a in cold[:4]), False)
+    keep_devices = devices[: screen.keep]  # as solve_starts gives the continuation
+
+    t0 = time.perf_counter()
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        round_job = pool.submit(_prepare, problem, screen.iterations, devices, chunk, cold)
+        continuation_job = pool.submit(_prepare, problem, None, keep_devices, chunk, placeholder)
+        (first_round, round_compile), (_, continuation_compile) = round_job.result(), continuation_job.result()
+    print(
+        f"compiled in {time.perf_counter() - t0:.1f} s (round {round_compile:.1f} s, continuation "
+        f"{continuation_compile:.1f} s, at once) on {jax.devices()[0].device_kind}",
+        flush=True,
+    )
+
+    def continuation_of(screened):
+        kept = kept_starts(screened.objective, screen.keep)
+        trajectory = screened.trajectory[kept]
+        warm = (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
+        return _prepare(problem, None, keep_devices, chunk, warm)[0]
+
+    screened, first_s = _timed(first_round)
+    continuation = continuation_of(screened)
+    _, continuation_first_s = _timed(continuation)
+    alone = dict(
+        round=[_timed(first_round)[1] for _ in range(args.repeats)],
+        continuation=[_timed(continuation)[1] for _ in range(args.repeats)],
+    )
+    in_turn = []
+    for _ in range(args.repeats):
+        screened, round_s = _timed(first_round)
+        continuation, prepare_s = _timed(lambda screened=screened: continuation_of(screened))
+        continued, continuation_s = _timed(continuation)
+        in_turn.append(dict(round=round_s, prepare=prepare_s, continuation=continuation_s))
+    row = dict(
+        scene=scene.name,
+        K=k,
+        screen=str(screen),
+        dtype=args.dtype,
+        device_kind=jax.devices()[0].device_kind,
+        compile_s=dict(round=round_compile, continuation=continuation_compile),
+        first_s=dict(round=first_s, continuation=continuation_first_s),
+        alone_s=alone,
+        in_turn_s=in_turn,
+        kept_iterations=[int(i) for i in continued.iterations],
+    )
+    print(f"first runs: round {first_s:.3f} s, continuation {continuation_first_s:.3f} s")
+    for name, times in alone.items():
+        print(f"{name} alone: median {statistics.median(times):.3f} s of {', '.join(f'{t:.3f}' for t in times)}")
+    for name in ("round", "prepare", "continuation"):
+        times = [run[name] for run in in_turn]
+        print(f"{name} in turn: median {statistics.median(times):.3f} s of {', '.join(f'{t:.3f}' for t in times)}")
+    print(f"kept starts' continued iterations: {row['kept_iterations']}")
+    if args.out:
+        Path(args.out).write_text(json.dumps(row, indent=1))
+
+
+if __name__ == "__main__":
+    main()
