@@ -24,8 +24,6 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
-
 
 def _timed(fn):
     t0 = time.perf_counter()
@@ -52,7 +50,7 @@ def main() -> None:
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
     from jaxgrasp.planner import Screening
     from jaxgrasp.planner.batch import _cold, _devices_and_chunk, _prepare
-    from jaxgrasp.planner.screening import kept_starts
+    from jaxgrasp.planner.screening import continuation_starts
 
     screen = Screening.parse(args.screen)
     k = args.starts
@@ -75,10 +73,7 @@ def main() -> None:
     )
 
     def continuation_of(screened):
-        kept = kept_starts(screened.objective, screen.keep)
-        trajectory = screened.trajectory[kept]
-        warm = (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
-        return _prepare(problem, None, keep_devices, chunk, warm)[0]
+        return _prepare(problem, None, keep_devices, chunk, continuation_starts(screened, screen.keep)[1])[0]
 
     screened, first_s = _timed(first_round)
     continuation = continuation_of(screened)

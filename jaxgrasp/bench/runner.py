@@ -142,8 +142,7 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
     def solve():
         return solve_starts(problem, k, devices=devices, chunk=settings.chunk, screen=settings.screen)
 
-    runs = [solve()]
-    runs += [solve() for _ in range(settings.repeats - 1)]
+    runs = [solve() for _ in range(max(1, settings.repeats))]
     out = runs[0]
     timings = [run.solve_s for run in runs]
     wall = statistics.median(timings)

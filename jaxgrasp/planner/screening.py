@@ -93,11 +93,16 @@ def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> Scree
     t0 = time.perf_counter()
     screened = first_round()
     round_s = time.perf_counter() - t0
-    kept = kept_starts(screened.objective, screen.keep)
-    trajectory = screened.trajectory[kept]
-    warm = (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
+    kept, warm = continuation_starts(screened, screen.keep)
     continued = prepare(None, warm)[0]()
     return ScreenedSolve(merge(screened, continued, kept), compile_s, time.perf_counter() - t0, round_s)
+
+
+def continuation_starts(screened: SolveOutput, keep: int) -> tuple[np.ndarray, Starts]:
+    """The kept starts (`kept_starts`) and their start arrays, warm from where the screening round left them."""
+    kept = kept_starts(screened.objective, keep)
+    trajectory = screened.trajectory[kept]
+    return kept, (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
