@@ -8,9 +8,8 @@ tells whether the continuation is slow on its own or only when it runs after the
 mean its program pays a first run each time, for example CUDA graphs updated for new buffer addresses. Rerun with
 `XLA_FLAGS=--xla_gpu_enable_command_buffer=` to compare without them.
 
-Both programs compile at once in two threads. `jaxgrasp bench --screen` compiles them one after the other, which on
-a GPU takes longer than a device call may run. (On a CPU both rounds are the one-start program, compiled twice
-here.)
+Both programs compile at once in two threads, as `jaxgrasp bench --screen` compiles them (on a CPU both rounds are
+the one-start program, compiled once).
 
     python3 benchmarks/screen_pieces.py --platform gpu --dtype float32 --starts 1024 --screen 0:2 --repeats 4
 """

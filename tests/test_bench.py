@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import types
 
 import jax
 import numpy as np
@@ -323,3 +324,25 @@ def test_a_batch_too_large_for_the_device_says_how_many_starts_fit():
     )
     assert too_large(1024 * 25 * mib, 79 * gib, 1024, "NVIDIA H100", "{fitting}") is None
     assert too_large(10**15, None, 1, "cpu", "{fitting}") is None  # a CPU keeps no limit: the OS pages
+
+
+def test_a_programs_sizes_are_read_from_xla_once():
+    """A screened batch and every replan check the same executable before each run; XLA's memory analysis walks
+    the whole buffer assignment each time (half a second for a large program on a GPU), so it is read once."""
+    from jaxgrasp.planner.memory import program_bytes, program_sizes
+
+    class Executable:
+        calls = 0
+
+        def memory_analysis(self):
+            self.calls += 1
+            return types.SimpleNamespace(
+                argument_size_in_bytes=1, output_size_in_bytes=2, temp_size_in_bytes=4, generated_code_size_in_bytes=8
+            )
+
+    executable, other = Executable(), Executable()
+    assert program_bytes(executable) == 7 and program_bytes(executable) == 7
+    program_sizes(executable)["temp"] = 0  # a caller's copy: the kept sizes stay as read
+    assert program_sizes(executable) == {"argument": 1, "output": 2, "temp": 4, "generated_code": 8}
+    assert executable.calls == 1
+    assert program_bytes(other) == 7 and other.calls == 1

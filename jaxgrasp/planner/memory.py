@@ -11,6 +11,7 @@ such a batch ends in an allocator failure deep in the run; with it, one Jaxgrasp
 from __future__ import annotations
 
 import warnings
+import weakref
 from pathlib import Path
 
 import jax
@@ -22,6 +23,10 @@ from ..errors import JaxgraspError, JaxgraspWarning
 USABLE_SHARE = 0.9
 # Memory maps the exact top-level Hessian's CPU programs need, with the other programs of a session beside them.
 MEMORY_MAPS_NEEDED = 262144
+# Each executable's sizes, read once: XLA walks the whole buffer assignment for them at every `memory_analysis`
+# call, about 0.5 s for a screened batch's continuation on an H200 (benchmarks/RESULTS.md), and a replan or a
+# screened batch checks the same executable again before every run.
+_SIZES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def warn_of_few_memory_maps(setting: str = "/proc/sys/vm/max_map_count") -> None:
@@ -47,10 +52,13 @@ def warn_of_few_memory_maps(setting: str = "/proc/sys/vm/max_map_count") -> None
 def program_sizes(executable) -> dict[str, int]:
     """Device bytes XLA's buffer assignment gives a compiled program: arguments, outputs, temporaries (the
     loops' carries and every intermediate) and generated code."""
-    stats = executable.memory_analysis()
-    return {
-        name: int(getattr(stats, f"{name}_size_in_bytes")) for name in ("argument", "output", "temp", "generated_code")
-    }
+    if executable not in _SIZES:
+        stats = executable.memory_analysis()
+        _SIZES[executable] = {
+            name: int(getattr(stats, f"{name}_size_in_bytes"))
+            for name in ("argument", "output", "temp", "generated_code")
+        }
+    return dict(_SIZES[executable])
 
 
 def program_bytes(executable) -> int:
