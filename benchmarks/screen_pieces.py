@@ -3,13 +3,13 @@ and then in turn as `--screen` runs them.
 
 A screened batch (`jaxgrasp bench --screen ITERATIONS:KEEP`) runs two programs: the round, K starts capped at
 ITERATIONS top-level iterations, and the continuation, the KEEP kept starts warm-started from where the round left
-them. On an H100 the round of 1024 starts took 0.17 s, but the batch took about 1.1 s (RESULTS.md). This script
-tells whether the continuation is slow on its own or only when it runs after the round. The second case would
-mean its program pays a first run each time, for example CUDA graphs updated for new buffer addresses. Rerun with
-`XLA_FLAGS=--xla_gpu_enable_command_buffer=` to compare without them.
+them. It times each alone, then both in turn with the host's work between them ("prepare": the kept starts'
+arrays and the continuation's program looked up and checked against the device's memory). That is how the
+screened batch's missing 0.5 s on a GPU was found: not in either program but in the prepare, where XLA's memory
+analysis was read again before every run (benchmarks/RESULTS.md, session 45).
 
-Both programs compile at once in two threads, as `jaxgrasp bench --screen` compiles them (on a CPU both rounds are
-the one-start program, compiled once).
+Both programs compile at once in two threads, as `jaxgrasp bench --screen` compiles them (on a CPU each is a loop over
+the one-start program, compiled for its own number of starts).
 
     python3 benchmarks/screen_pieces.py --platform gpu --dtype float32 --starts 1024 --screen 0:2 --repeats 4
 """

@@ -249,7 +249,7 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
 
 
 def test_threads_that_ask_for_one_program_at_once_compile_it_once():
-    # A screened batch compiles both rounds at once; on a CPU they are the same program.
+    # A screened plan compiles both rounds at once; on a CPU they are the same one-start program.
     def product(a, b):
         return a @ b
 

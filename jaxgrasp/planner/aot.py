@@ -13,7 +13,7 @@ import jax
 _EXECUTABLES: dict = {}
 # One lock per program key: threads that compile at once (a screened batch's two rounds, the bench's compile
 # jobs) compile different programs in parallel, and one that asks for a program already compiling waits for it
-# instead of compiling it again (on a CPU both screening rounds are the same one-start program).
+# instead of compiling it again (a plan's two screening rounds on a CPU are the same one-start program).
 _COMPILING: dict = {}
 _COMPILING_GUARD = threading.Lock()
 
