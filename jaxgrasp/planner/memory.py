@@ -23,9 +23,9 @@ from ..errors import JaxgraspError, JaxgraspWarning
 USABLE_SHARE = 0.9
 # Memory maps the exact top-level Hessian's CPU programs need, with the other programs of a session beside them.
 MEMORY_MAPS_NEEDED = 262144
-# Each executable's sizes, read once: XLA walks the whole buffer assignment for them at every `memory_analysis`
-# call, about 0.5 s for a screened batch's continuation on an H200 (benchmarks/RESULTS.md), and a replan or a
-# screened batch checks the same executable again before every run.
+# Each executable's sizes, read once: XLA computes them afresh at every `memory_analysis` call, at a cost that
+# grows with the program (about 0.5 s for a screened batch's continuation on an H200, benchmarks/RESULTS.md), and
+# a replan or a screened batch checks the same executable again before every run.
 _SIZES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
