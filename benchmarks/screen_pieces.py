@@ -8,8 +8,10 @@ arrays and the continuation's program looked up and checked against the device's
 screened batch's missing 0.5 s on a GPU was found: not in either program but in the prepare, where XLA's memory
 analysis was read again before every run (benchmarks/RESULTS.md, session 45).
 
-Both programs compile at once in two threads, as `jaxgrasp bench --screen` compiles them (on a CPU each is a loop over
-the one-start program, compiled for its own number of starts).
+Both programs compile at once in two threads; `jaxgrasp bench --screen` compiles them one after the other. That
+saved no time (405 s at once on an H200, against session 43's 407 s one after the other on another H200), so the
+bench keeps its order. On a CPU each is a loop over the one-start program, compiled for its own number of
+starts.
 
     python3 benchmarks/screen_pieces.py --platform gpu --dtype float32 --starts 1024 --screen 0:2 --repeats 4
 """

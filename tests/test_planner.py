@@ -2,7 +2,6 @@
 blocked-centre scene, multi-start batching, and infeasible targets. All scenes here share one layout (one
 block, one obstacle sphere, n = 12) so that the solve compiles once for the whole module."""
 
-import concurrent.futures
 import dataclasses
 import types
 
@@ -246,18 +245,6 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert "operand_precision={highest,highest}" in executable.as_text()
     np.testing.assert_allclose(executable(a, a), 6.0)
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
-
-
-def test_threads_that_ask_for_one_program_at_once_compile_it_once():
-    # A screened plan compiles both rounds at once; on a CPU they are the same one-start program.
-    def product(a, b):
-        return a @ b
-
-    a = jnp.ones((4, 4), jnp.float32)
-    with concurrent.futures.ThreadPoolExecutor(4) as pool:
-        results = list(pool.map(lambda _: compiled(product, (), (a, a)), range(4)))
-    assert len({id(executable) for executable, _ in results}) == 1
-    assert sorted(seconds > 0 for _, seconds in results) == [False, False, False, True]
 
 
 def test_device_defaults_cpu_in_turn_banded_nested_gpu_batched_dense_auto_one_trial_on_both():

@@ -83,9 +83,8 @@ def test_a_screened_solve_reports_its_screening_round_apart():
 
     starts = (np.zeros((4, 3)), np.zeros((4, 6)), np.zeros((4, 5, 6)), np.zeros((4, 5, 6)), False)
     result = solve_screened(prepare, starts, Screening(2, 2))
-    # Both compiled at once (in either order), then the continuation: the kept starts, warm.
-    assert sorted(calls[:2], key=str) == [(2, 4, False), (None, 2, False)] and calls[2] == (None, 2, True)
-    assert result.compile_s == 3.0 and 0.05 <= result.round_s and result.round_s + 0.1 <= result.solve_s
+    assert calls == [(2, 4, False), (None, 2, False), (None, 2, True)]  # the continuation: kept starts, warm
+    assert result.compile_s == 5.0 and 0.05 <= result.round_s and result.round_s + 0.1 <= result.solve_s
     assert result.output.objective.tolist() == [0.5, 0.25, 3.0, 2.0]  # kept: start 0 (the default) and the best, 1
 
 

@@ -4,18 +4,12 @@ precision every planner program is traced with."""
 from __future__ import annotations
 
 import functools
-import threading
 import time
 from collections.abc import Callable
 
 import jax
 
 _EXECUTABLES: dict = {}
-# One lock per program key: threads that compile at once (a screened batch's two rounds, the bench's compile
-# jobs) compile different programs in parallel, and one that asks for a program already compiling waits for it
-# instead of compiling it again (a plan's two screening rounds on a CPU are the same one-start program).
-_COMPILING: dict = {}
-_COMPILING_GUARD = threading.Lock()
 
 
 def full_precision(fn: Callable) -> Callable:
@@ -37,15 +31,12 @@ def compiled(fn: Callable, static: tuple, args: tuple):
     """`fn(*static, *args)` compiled for these argument shapes and dtypes, and the seconds compiling took.
 
     `static` are hashable leading arguments (levels, options) baked into the program. Executables are kept
-    by (fn, static, shapes), like jit's own cache, so a replan of the same layout reuses one (0 s). Thread-safe.
+    by (fn, static, shapes), like jit's own cache, so a replan of the same layout reuses one (0 s).
     """
     leaves, treedef = jax.tree.flatten(args)
     key = (fn, static, treedef, tuple((a.shape, a.dtype) for a in leaves))
-    with _COMPILING_GUARD:
-        lock = _COMPILING.setdefault(key, threading.Lock())
-    with lock:
-        if key in _EXECUTABLES:
-            return _EXECUTABLES[key], 0.0
-        t0 = time.perf_counter()
-        _EXECUTABLES[key] = jax.jit(full_precision(functools.partial(fn, *static))).lower(*args).compile()
-        return _EXECUTABLES[key], time.perf_counter() - t0
+    if key in _EXECUTABLES:
+        return _EXECUTABLES[key], 0.0
+    t0 = time.perf_counter()
+    _EXECUTABLES[key] = jax.jit(full_precision(functools.partial(fn, *static))).lower(*args).compile()
+    return _EXECUTABLES[key], time.perf_counter() - t0

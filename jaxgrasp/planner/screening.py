@@ -11,7 +11,6 @@ uninterrupted. What screening can lose is a start that is behind after `iteratio
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import time
 from collections.abc import Callable
@@ -83,17 +82,14 @@ class ScreenedSolve(NamedTuple):
 def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> ScreenedSolve:
     """Both rounds of a screened multi-start.
 
-    Both rounds are compiled before the clock starts, at once in two threads (`compile_s` is the longer): the
-    second round's shapes do not depend on the first round's values (the cap is a traced argument, so rounds of
-    the same shape share one program). The round's own time is reported apart, since the kept starts'
-    continuation is another program, whose time need not follow from one start's (benchmarks/RESULTS.md, GPU).
+    Both rounds are compiled before the clock starts: the second round's shapes do not depend on the
+    first round's values (the cap is a traced argument, so rounds of the same shape share one program). The
+    round's own time is reported apart, since the kept starts' continuation is another program, whose time
+    need not follow from one start's (benchmarks/RESULTS.md, GPU).
     """
+    first_round, compile_s = prepare(screen.iterations, starts)
     placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
-    with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        round_job = pool.submit(prepare, screen.iterations, starts)
-        continuation_job = pool.submit(prepare, None, placeholder)
-        (first_round, round_compile_s), (_, continuation_compile_s) = round_job.result(), continuation_job.result()
-    compile_s = max(round_compile_s, continuation_compile_s)  # both began together: the longer is the wall
+    compile_s += prepare(None, placeholder)[1]
     t0 = time.perf_counter()
     screened = first_round()
     round_s = time.perf_counter() - t0
