@@ -84,8 +84,8 @@ def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> Scree
 
     Both rounds are compiled before the clock starts: the second round's shapes do not depend on the
     first round's values (the cap is a traced argument, so rounds of the same shape share one program). The
-    round's own time is reported apart, since the kept starts' continuation is another program, whose time
-    need not follow from one start's (benchmarks/RESULTS.md, GPU).
+    round's own time is reported apart, to show how a batch's time splits between the K starts' round and the
+    kept starts' continuation (benchmarks/RESULTS.md, GPU).
     """
     first_round, compile_s = prepare(screen.iterations, starts)
     placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
