@@ -64,7 +64,7 @@ def main() -> None:
 
     t0 = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        round_job = pool.submit(_prepare, problem, screen.iterations, devices, chunk, cold)
+        round_job = pool.submit(_prepare, problem, screen.iterations, devices, chunk, cold, screen.motion_iterations)
         continuation_job = pool.submit(_prepare, problem, None, keep_devices, chunk, placeholder)
         (first_round, round_compile), (_, continuation_compile) = round_job.result(), continuation_job.result()
     print(

@@ -85,7 +85,7 @@ def _make_folder(out: Path) -> None:
 
 
 def _screening(text: str | None):
-    """`--screen ITERATIONS:KEEP` as a `Screening` (None: every start solved in full)."""
+    """`--screen ITERATIONS:KEEP[:MOTION]` as a `Screening` (None: every start solved in full)."""
     from .planner.screening import Screening
 
     return None if text is None else Screening.parse(text)
@@ -352,7 +352,8 @@ def _bench(args) -> int:
 
 SCREEN_HELP = (
     "screened multi-start: every start runs ITERATIONS top-level iterations (0: ranked at its guess), then only the "
-    "KEEP best go on to the full cap (e.g. 3:2 or 0:2; default: every start solved in full)"
+    "KEEP best go on to the full cap; a third number caps each trajectory's Newton iterations in that round "
+    "(e.g. 3:2, 0:2 or 0:1:12; default: every start solved in full)"
 )
 
 
@@ -402,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dtype", choices=("float32", "float64"), default="float64")
     p.add_argument("--platform", choices=("cpu", "gpu"), default=None, help="default: JAX's choice")
     p.add_argument("--no-render", action="store_true", help="skip the MuJoCo pictures")
-    p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
+    p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP[:MOTION]", help=SCREEN_HELP)
     p.set_defaults(run=_plan)
     p = sub.add_parser("render", help="pictures of a saved plan.json, without planning again")
     p.add_argument("scene", help="the scene file the plan was made from")
@@ -496,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
         help="motion level: Gauss-Newton rows gathered per step from the pairs in contact; 0: every pair's row "
         "(default: the scene's, else 64)",
     )
-    p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP", help=SCREEN_HELP)
+    p.add_argument("--screen", default=None, metavar="ITERATIONS:KEEP[:MOTION]", help=SCREEN_HELP)
     p.set_defaults(run=_bench)
     args = parser.parse_args(_screen_values_attached(sys.argv[1:] if argv is None else argv))
     try:

@@ -289,7 +289,8 @@ def test_plan_rejects_a_bad_screening_before_planning(capsys, tmp_path, screen):
     scene = str(SCENES[0])
     assert main(["plan", scene, "--starts", "8", "--screen", screen, "--out", str(tmp_path / "out")]) == 2
     assert _error_line(capsys) == (
-        f"jaxgrasp: error: --screen '{screen}': expected ITERATIONS:KEEP, two integers >= 0 (e.g. 3:2 or 0:2)"
+        f"jaxgrasp: error: --screen '{screen}': expected ITERATIONS:KEEP or ITERATIONS:KEEP:MOTION, integers >= 0 "
+        "(e.g. 3:2, 0:2 or 0:1:12)"
     )
     assert not (tmp_path / "out").exists()
 

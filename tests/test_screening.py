@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from jaxgrasp.multilevel import History
+from jaxgrasp.planner.options import PlanOptions
 from jaxgrasp.planner.result import STATUS_NAMES
-from jaxgrasp.planner.screening import SCREENED_OUT, Screening, kept_starts, merge, solve_screened
+from jaxgrasp.planner.screening import SCREENED_OUT, Screening, kept_starts, merge, motion_capped, solve_screened
 from jaxgrasp.planner.solve import SolveOutput
 
 
@@ -75,15 +76,16 @@ def test_a_screened_solve_reports_its_screening_round_apart():
     continued = _output(2, 5, objective=[0.5, 0.25], iterations=[3, 5], status=[0, 1])
     calls = []
 
-    def prepare(cap, starts):
-        calls.append((cap, starts[0].shape[0], starts[4]))
+    def prepare(cap, starts, motion_cap):
+        calls.append((cap, starts[0].shape[0], starts[4], motion_cap))
         if cap is not None:
             return lambda: time.sleep(0.05) or screened, 2.0
         return lambda: time.sleep(0.1) or continued, 3.0
 
     starts = (np.zeros((4, 3)), np.zeros((4, 6)), np.zeros((4, 5, 6)), np.zeros((4, 5, 6)), False)
-    result = solve_screened(prepare, starts, Screening(2, 2))
-    assert calls == [(2, 4, False), (None, 2, False), (None, 2, True)]  # the continuation: kept starts, warm
+    result = solve_screened(prepare, starts, Screening(2, 2, motion_iterations=12))
+    # The round with its trajectory cap; the continuation (kept starts, warm) with the options' own.
+    assert calls == [(2, 4, False, 12), (None, 2, False, None), (None, 2, True, None)]
     assert result.compile_s == 5.0 and 0.05 <= result.round_s and result.round_s + 0.1 <= result.solve_s
     assert result.output.objective.tolist() == [0.5, 0.25, 3.0, 2.0]  # kept: start 0 (the default) and the best, 1
 
@@ -93,8 +95,10 @@ def test_a_screened_solve_reports_its_screening_round_apart():
     [
         ("3", "--screen '3': expected ITERATIONS:KEEP"),
         ("a:2", "--screen 'a:2': expected ITERATIONS:KEEP"),
-        ("-1:2", "--screen '-1:2': expected ITERATIONS:KEEP, two integers >= 0"),
+        ("0:1:2:3", "--screen '0:1:2:3': expected ITERATIONS:KEEP or ITERATIONS:KEEP:MOTION"),
+        ("-1:2", "--screen '-1:2': expected ITERATIONS:KEEP or ITERATIONS:KEEP:MOTION, integers >= 0"),
         ("3:0", "--screen '3:0': screening keep = 0: expected an integer >= 1"),
+        ("0:2:0", "--screen '0:2:0': screening motion_iterations = 0: expected an integer >= 1"),
     ],
 )
 def test_bad_screening_is_one_clear_error(text, message):
@@ -107,3 +111,11 @@ def test_bad_screening_is_one_clear_error(text, message):
 def test_screening_round_trips_through_its_text():
     assert Screening.parse("3:2") == Screening(3, 2) and str(Screening(3, 2)) == "3:2"
     assert Screening.parse("0:2") == Screening(0, 2)  # ranked at the start guesses
+    assert Screening.parse("0:1:12") == Screening(0, 1, 12) and str(Screening(0, 1, 12)) == "0:1:12"
+
+
+def test_a_rounds_trajectory_cap_lowers_the_options_own_only():
+    options = PlanOptions(max_motion_iterations=40)
+    assert motion_capped(options, None) is options
+    assert motion_capped(options, 12) == options.replace(max_motion_iterations=12)
+    assert motion_capped(options, 100) == options  # never above the options' own cap

@@ -24,7 +24,7 @@ from .aot import compiled
 from .memory import check_fits, program_sizes
 from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
-from .screening import Screening, solve_screened, top_steps
+from .screening import Screening, motion_capped, solve_screened, top_steps
 from .solve import group_loop, home_pose
 from .starts import default_chunk
 
@@ -81,8 +81,8 @@ def solve_starts(
         solve_s = time.perf_counter() - t0
     else:
         # The kept starts use no more devices than there are of them.
-        def prepare(cap, start):
-            return _prepare(problem, cap, devices[: start[0].shape[0]], chunk, start)
+        def prepare(cap, start, motion_cap):
+            return _prepare(problem, cap, devices[: start[0].shape[0]], chunk, start, motion_cap)
 
         out, compile_s, solve_s, round_s = solve_screened(prepare, cold, screen)
     ik_mm, ik_deg = 1e3 * out.ik_position_error, np.degrees(out.ik_angle_error)
@@ -133,11 +133,12 @@ def _cold(problem: PlanningProblem, guesses, offsets):
     return guesses, x_pose0, jnp.zeros_like(offsets), offsets, False
 
 
-def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
+def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start, motion_cap: int | None = None):
     """`start` solved sharded over `devices` with the top level capped at `cap` iterations (None: the options'
-    cap; traced, so both screening rounds of a shape share a program): a thunk that runs the compiled program and
-    returns the real starts' numpy outputs, and the seconds compiling took (0 if cached)."""
-    executable, args, compile_s = _program(problem, cap, devices, chunk, start)
+    cap; traced, so both screening rounds of a shape share a program) and each trajectory at `motion_cap` (None:
+    the options' cap; `screening.motion_capped`): a thunk that runs the compiled program and returns the real
+    starts' numpy outputs, and the seconds compiling took (0 if cached)."""
+    executable, args, compile_s = _program(problem, cap, devices, chunk, start, motion_cap)
     k = start[0].shape[0]
 
     def solve():
@@ -146,7 +147,7 @@ def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start):
     return solve, compile_s
 
 
-def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start):
+def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start, motion_cap: int | None = None):
     """The compiled sharded solve, its device arguments and the seconds compiling took (0 if cached). The starts
     are padded up to a multiple of the device count with copies of the first."""
     x_top0, x_pose0, x_motion0, offsets, warm = start
@@ -155,10 +156,13 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start):
     padded = -(-k // len(devices)) * len(devices)
     dtype = problem.arrays.q_home.dtype
     along, replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
-    per_start = [
-        jax.device_put(jnp.concatenate([a, jnp.repeat(a[:1], padded - k, axis=0)]).astype(dtype), along)
-        for a in (jnp.asarray(x_top0), jnp.asarray(x_pose0), jnp.asarray(x_motion0), jnp.asarray(offsets))
-    ]
+
+    def padded_copy(a):
+        a = jnp.asarray(a)
+        # Unpadded arrays skip the concatenation: between a screened batch's two rounds each eager op is host time.
+        return a if padded == k else jnp.concatenate([a, jnp.repeat(a[:1], padded - k, axis=0)])
+
+    per_start = [jax.device_put(padded_copy(a).astype(dtype), along) for a in (x_top0, x_pose0, x_motion0, offsets)]
     args = (
         jax.device_put(problem.arrays, replicated),
         jax.device_put(problem.weights, replicated),
@@ -167,7 +171,8 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start):
         jax.device_put(top_steps(problem.static_options, cap), replicated),
     )
     shard = padded // len(devices)
-    static = (problem.levels, _named_loop(problem.static_options, shard, chunk), mesh, chunk)
+    options = motion_capped(problem.static_options, motion_cap)
+    static = (problem.levels, _named_loop(options, shard, chunk), mesh, chunk)
     executable, compile_s = compiled(_sharded_solve, static, args)
     fix = "pass a smaller --chunk (solve_starts' chunk: starts solved together per device), {fitting} at most"
     check_fits(executable, devices[0], shard if chunk is None else min(chunk, shard), fix)

@@ -34,7 +34,7 @@ from .memory import check_fits, warn_of_few_memory_maps
 from .options import PlanOptions, Weights, solver_options
 from .precision import reachable_tolerances
 from .result import STATUS_NAMES, PlanResult, feasible
-from .screening import SCREENED_OUT, Screening, solve_screened, top_steps
+from .screening import SCREENED_OUT, Screening, motion_capped, solve_screened, top_steps
 from .solve import SolveOutput, cold_lower_start, group_loop, home_pose, lower_warm_start, solve_group
 from .starts import (
     default_batch_loop,
@@ -193,10 +193,11 @@ class PlanningProblem:
         """Compile the solve of `starts` starts (or a warm start) ahead of time; returns the seconds it took."""
         return self._prepare(None, self._starts(starts, None, warm))[1]
 
-    def _prepare(self, cap: int | None, start: tuple):
+    def _prepare(self, cap: int | None, start: tuple, motion_cap: int | None = None):
         """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
-        (None: the options' cap; a traced argument, so every cap runs one program): a thunk returning numpy
-        outputs, and the seconds compiling took."""
+        (None: the options' cap; a traced argument, so every cap runs one program) and each trajectory at
+        `motion_cap` (None: the options' cap; `screening.motion_capped`): a thunk returning numpy outputs, and
+        the seconds compiling took."""
         # Starts vmapped together on an accelerator; on a CPU one at a time (`starts.default_chunk`), each by a run
         # of the one-start program, so that no K needs a compile of its own.
         k = start[0].shape[0]
@@ -206,8 +207,9 @@ class PlanningProblem:
         shared = (self.arrays, self.weights)
         run = (jnp.bool_(start[4]), top_steps(self.static_options, cap))
         # The loop "auto" picks for this group size, named: options that differ only in naming it share a program.
-        loop = group_loop(self.static_options.batch_loop, groups[0][0].shape[0])
-        static = (self.levels, self.static_options.replace(batch_loop=loop), None)  # a group's starts all at once
+        options = motion_capped(self.static_options, motion_cap)
+        loop = group_loop(options.batch_loop, groups[0][0].shape[0])
+        static = (self.levels, options.replace(batch_loop=loop), None)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups[0], *run))
         fix = "solve at most {fitting} starts at a time on this device"
         check_fits(executable, jax.devices()[0], groups[0][0].shape[0], fix)

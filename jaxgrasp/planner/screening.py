@@ -42,34 +42,48 @@ class Screening:
 
     iterations: int
     keep: int
+    # The round's cap on each trajectory's Newton iterations (None: the options' `max_motion_iterations`). A
+    # batch on an accelerator runs its loop until its slowest start is done, and the slowest few trajectories of
+    # a round take several times the median's iterations: of 1024 UR5 starts the median took 6, the 99th
+    # percentile 33 (benchmarks/RESULTS.md, session 46). A capped trajectory is ranked where its cap left it;
+    # the kept starts' continuations solve theirs to the tolerance. With `iterations` > 0 the capped
+    # trajectories also feed the round's top-level steps.
+    motion_iterations: int | None = None
 
     def __post_init__(self):
-        for name, least in (("iterations", 0), ("keep", 1)):
+        for name, least in (("iterations", 0), ("keep", 1), ("motion_iterations", 1)):
             value = getattr(self, name)
+            if name == "motion_iterations" and value is None:
+                continue
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise JaxgraspError(f"screening {name} = {value!r}: expected an integer >= {least}")
 
     @classmethod
     def parse(cls, text: str) -> Screening:
-        """From "ITERATIONS:KEEP" (the CLI's `--screen 3:2`)."""
+        """From "ITERATIONS:KEEP" or "ITERATIONS:KEEP:MOTION" (the CLI's `--screen 3:2`, `--screen 0:1:12`)."""
         parts = text.split(":")
-        if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-            raise JaxgraspError(f"--screen {text!r}: expected ITERATIONS:KEEP, two integers >= 0 (e.g. 3:2 or 0:2)")
+        if len(parts) not in (2, 3) or not all(p.strip().isdigit() for p in parts):
+            raise JaxgraspError(
+                f"--screen {text!r}: expected ITERATIONS:KEEP or ITERATIONS:KEEP:MOTION, integers >= 0 "
+                "(e.g. 3:2, 0:2 or 0:1:12)"
+            )
         try:
-            return cls(int(parts[0]), int(parts[1]))
+            return cls(*(int(p) for p in parts))
         except JaxgraspError as err:
             raise JaxgraspError(f"--screen {text!r}: {err}") from None
 
     def __str__(self) -> str:
-        return f"{self.iterations}:{self.keep}"
+        motion = "" if self.motion_iterations is None else f":{self.motion_iterations}"
+        return f"{self.iterations}:{self.keep}{motion}"
 
 
 # (x_top0, x_pose0, x_motion0, offsets, warm): the start arrays of a batch (leading axis K) and the shared flag
 # that says whether x_pose0 and x_motion0 are solved lower levels to continue from (or a cold start's guesses).
 Starts = tuple
-# prepare(cap, starts): a thunk that solves `starts` with the top level capped at `cap` iterations (None: the
-# options' own cap) and returns the numpy output, and the seconds compiling it took.
-Prepare = Callable[[int | None, Starts], tuple[Callable[[], SolveOutput], float]]
+# prepare(cap, starts, motion_cap): a thunk that solves `starts` with the top level capped at `cap` iterations
+# (None: the options' own cap; traced) and each trajectory at `motion_cap` (None: the options' own; static, see
+# `motion_capped`), and returns the numpy output; and the seconds compiling it took.
+Prepare = Callable[[int | None, Starts, int | None], tuple[Callable[[], SolveOutput], float]]
 
 
 class ScreenedSolve(NamedTuple):
@@ -87,14 +101,14 @@ def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> Scree
     round's own time is reported apart, to show how a batch's time splits between the K starts' round and the
     kept starts' continuation (benchmarks/RESULTS.md, GPU).
     """
-    first_round, compile_s = prepare(screen.iterations, starts)
+    first_round, compile_s = prepare(screen.iterations, starts, screen.motion_iterations)
     placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
-    compile_s += prepare(None, placeholder)[1]
+    compile_s += prepare(None, placeholder, None)[1]
     t0 = time.perf_counter()
     screened = first_round()
     round_s = time.perf_counter() - t0
     kept, warm = continuation_starts(screened, screen.keep)
-    continued = prepare(None, warm)[0]()
+    continued = prepare(None, warm, None)[0]()
     return ScreenedSolve(merge(screened, continued, kept), compile_s, time.perf_counter() - t0, round_s)
 
 
@@ -103,6 +117,15 @@ def continuation_starts(screened: SolveOutput, keep: int) -> tuple[np.ndarray, S
     kept = kept_starts(screened.objective, keep)
     trajectory = screened.trajectory[kept]
     return kept, (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
+
+
+def motion_capped(options: PlanOptions, motion_cap: int | None) -> PlanOptions:
+    """`options` with each trajectory's Newton iterations capped at `motion_cap` (None: unchanged). The cap is
+    static, unlike the top level's: it sizes nothing, but a traced one would thread through every level's loop
+    for a round's sake, and the round (K starts) compiles a program of its own shape anyway."""
+    if motion_cap is None:
+        return options
+    return options.replace(max_motion_iterations=min(motion_cap, options.max_motion_iterations))
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
