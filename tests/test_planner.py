@@ -3,6 +3,7 @@ blocked-centre scene, multi-start batching, and infeasible targets. All scenes h
 block, one obstacle sphere, n = 12) so that the solve compiles once for the whole module."""
 
 import dataclasses
+import importlib
 import types
 
 import jax
@@ -13,11 +14,13 @@ import pytest
 from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, Weights, replan
 from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.multilevel import banded_to_dense
-from jaxgrasp.planner import starts, terms
+from jaxgrasp.planner import batch, starts, terms
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.batch import _named_loop
 from jaxgrasp.planner.solve import NESTED_GROUP_MAX, group_loop, home_pose
 from jaxgrasp.scene import scene_from_dict
+
+plan_module = importlib.import_module("jaxgrasp.planner.plan")  # the name `planner.plan` is the function
 
 STEPS = 12
 UP = [1.5707963268, 0.0, 0.0]  # block +y up: a top-down grasp
@@ -310,6 +313,27 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
         # The screening round stops without a Newton system at its cap; the continuation's gradient fills that entry.
         np.testing.assert_allclose(screened.history["grad_norm"], alone.history["grad_norm"], rtol=1e-5)
         np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
+
+
+def test_a_screening_rounds_trajectory_cap_is_compiled_into_its_own_program_only(monkeypatch):
+    # Both ways a screened solve compiles (a plan's one-start program, the bench's sharded one) build the round's
+    # program with the cap and every other with the options' own. Compiling is faked: this checks the options
+    # each program is built from, not a solve (the GPU bench and screen_motion_caps.py measure those).
+    problem = PlanningProblem(ur5_scene())
+    built = []
+
+    def fake_compiled(fn, static, args):
+        built.append(static[1].max_motion_iterations)
+        return object(), 0.0
+
+    for module in (plan_module, batch):
+        monkeypatch.setattr(module, "compiled", fake_compiled)
+    start = batch._cold(problem, *problem.start_guesses(2))
+    problem._prepare(0, start, 8)
+    problem._prepare(None, start)
+    batch._prepare(problem, 0, jax.devices()[:1], 1, start, 8)
+    batch._prepare(problem, None, jax.devices()[:1], 1, start)
+    assert built == [8, 40, 8, 40]
 
 
 def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():
