@@ -8,7 +8,11 @@ of starts whose lower levels converged, the kept starts, and how many of the unc
 starts stay among the capped round's best 10 and 50. On a CPU the starts run one after the other, so the cap saves
 almost nothing there: this script measures the ranking, the GPU bench measures the time (benchmarks/RESULTS.md).
 
-    python3 benchmarks/screen_motion_caps.py --starts 1024 --caps 12 8 6 4 --out results/screen_motion_caps.json
+    python3 benchmarks/screen_motion_caps.py --starts 1024 --caps 12 8 6
+    python3 benchmarks/screen_motion_caps.py --starts 1024 --caps 4
+
+At most three caps a run: each is a program of its own beside the uncapped one, and on this CPU the fifth program
+of 1024 starts in one process stopped XLA's JIT ("LLVM ERROR: Unable to allocate section memory").
 """
 
 from __future__ import annotations
@@ -20,18 +24,25 @@ from pathlib import Path
 
 import numpy as np
 
+MAX_CAPS = 3
+
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n")[-1])
     parser.add_argument("--scene", default="ur5_pick_place", help="bundled scene name or .toml path")
     parser.add_argument("--starts", type=int, default=1024)
     parser.add_argument("--iterations", type=int, default=0, help="the round's top-level iterations (ITERATIONS)")
     parser.add_argument("--keep", type=int, default=2, help="KEEP, for the kept starts shown")
-    parser.add_argument("--caps", type=int, nargs="+", default=[12, 8, 6, 4], help="MOTION caps to compare")
+    parser.add_argument("--caps", type=int, nargs="+", default=[12, 8, 6], help="MOTION caps to compare")
     parser.add_argument("--dtype", choices=("float32", "float64"), default="float32")
     parser.add_argument("--platform", choices=("cpu", "gpu"), default=None)
     parser.add_argument("--out", default=None, help="write every cap's per-start objectives as JSON here")
     args = parser.parse_args()
+    if len(args.caps) > MAX_CAPS:
+        parser.error(
+            f"--caps: {len(args.caps)} caps given, at most {MAX_CAPS} a run (XLA:CPU runs out of JIT memory past "
+            "that); split them over runs"
+        )
     import jax
 
     if args.platform:

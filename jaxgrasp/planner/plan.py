@@ -176,7 +176,8 @@ class PlanningProblem:
 
         `warm`: a previous result whose grasps, keyframes and trajectory start this solve (interactive use).
         `screen`: with more starts than it keeps, every start runs `screen.iterations` top-level iterations and
-        only the `screen.keep` best go on to the full cap (`planner.screening`; on a CPU both rounds run one program).
+        only the `screen.keep` best go on to the full cap (`planner.screening`; on a CPU both rounds run one program,
+        unless `screen.motion_iterations` caps the round's trajectories).
         The result's `compile_time_s` is the ahead-of-time compilation of this batch shape (0 when a problem
         of the same layout compiled it before) and `solve_time_s` the solve alone.
         """

@@ -121,8 +121,9 @@ def continuation_starts(screened: SolveOutput, keep: int) -> tuple[np.ndarray, S
 
 def motion_capped(options: PlanOptions, motion_cap: int | None) -> PlanOptions:
     """`options` with each trajectory's Newton iterations capped at `motion_cap` (None: unchanged). The cap is
-    static, unlike the top level's: it sizes nothing, but a traced one would thread through every level's loop
-    for a round's sake, and the round (K starts) compiles a program of its own shape anyway."""
+    static, unlike the top level's: a traced one would thread through every level's loop for a round's sake, and
+    on an accelerator the round (K starts) compiles a program of its own shape anyway. On a CPU, where both rounds
+    otherwise run the one-start program, a capped round costs a compile of its own."""
     if motion_cap is None:
         return options
     return options.replace(max_motion_iterations=min(motion_cap, options.max_motion_iterations))
