@@ -200,7 +200,10 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
         (["--batch-loop", "lockstep"], "argument --batch-loop: invalid choice: 'lockstep'"),
         (["--motion-hessian", "bfgs"], "argument --motion-hessian: invalid choice: 'bfgs'"),
         (["--host-devices", "0"], "--host-devices 0: expected integers >= 1"),
-        (["--screen", "3"], "--screen '3': expected ITERATIONS:KEEP, two integers >= 0 (e.g. 3:2 or 0:2)"),
+        (
+            ["--screen", "3"],
+            "--screen '3': expected ITERATIONS:KEEP or ITERATIONS:KEEP:MOTION, integers >= 0 (e.g. 3:2, 0:2 or 0:1:12)",
+        ),
         (["--screen", "3:0"], "--screen '3:0': screening keep = 0: expected an integer >= 1"),
         (["--dtype", "float16"], "argument --dtype: invalid choice: 'float16'"),
         (["--platform", "tpu"], "argument --platform: invalid choice: 'tpu'"),
