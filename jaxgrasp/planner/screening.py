@@ -51,10 +51,9 @@ class Screening:
     motion_iterations: int | None = None
 
     def __post_init__(self):
-        for name, least in (("iterations", 0), ("keep", 1), ("motion_iterations", 1)):
+        capped = () if self.motion_iterations is None else (("motion_iterations", 1),)
+        for name, least in (("iterations", 0), ("keep", 1), *capped):
             value = getattr(self, name)
-            if name == "motion_iterations" and value is None:
-                continue
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise JaxgraspError(f"screening {name} = {value!r}: expected an integer >= {least}")
 
