@@ -3,12 +3,16 @@
 The library never sets global JAX configuration (STYLE.md, item 9); only the tests do. XLA's backend
 optimisation level is lowered for the tests: nested solves produce large programs whose LLVM optimisation
 dominates compile time on a 2-core CI machine, while the tests care about results, not speed (benchmarks run
-with the default level).
+with the default level). XLA:CPU's older emitters, which the planner's own programs ask for (`aot.COMPILER_OPTIONS`),
+build the tests' other programs too (the solver's test problems): with them the suite took 667 s instead of 926 s.
 """
 
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true")
+os.environ.setdefault(
+    "XLA_FLAGS",
+    "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true --xla_cpu_use_fusion_emitters=false",
+)
 # The CLI turns on a persistent compilation cache in the user's home; tests that call it in-process must not
 # (it would also apply to every later compilation of the test session).
 os.environ.setdefault("JAXGRASP_CACHE_DIR", "")

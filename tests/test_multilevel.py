@@ -896,10 +896,10 @@ def test_flat_loop_takes_each_start_through_the_nested_solves_iterates(top_optio
     for name in ("status", "iterations", "lower_iterations"):
         np.testing.assert_array_equal(getattr(flat.stats, name), getattr(nested.stats, name), err_msg=name)
     np.testing.assert_array_equal(flat.lower_ok, nested.lower_ok)
-    # Gathered systems are computed in batches of another width, whose rounding differs; a start whose line search
-    # fails sits where that grows (its nested solve alone, a batch of one, differs from the batch of five by 3e-6).
-    gathered = shares != (1.0, 1.0, 1)
-    rounding = np.where(np.asarray(nested.stats.status) == Status.CONVERGED, 1e-12, 1e-5 if gathered else 1e-12)
+    # The two loops are different programs, whose rounding may differ (gathered systems are computed in batches of
+    # another width; the tests' XLA flags pick other CPU kernels). A start that does not converge sits where that
+    # grows: one whose line search fails, solved alone, differs from the batch of five by 3e-6.
+    rounding = np.where(np.asarray(nested.stats.status) == Status.CONVERGED, 1e-12, 1e-5)
     for xf, xn in zip(flat.xs, nested.xs, strict=True):
         assert np.all(np.abs(xf - xn).reshape(5, -1) <= rounding[:, None])
     for i, tol in enumerate(rounding):

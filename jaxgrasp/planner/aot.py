@@ -1,5 +1,5 @@
 """Ahead-of-time compilation, so that results report compile time and solve time apart, and the float32
-precision every planner program is traced with."""
+precision and compiler options every planner program is built with."""
 
 from __future__ import annotations
 
@@ -10,6 +10,16 @@ from collections.abc import Callable
 import jax
 
 _EXECUTABLES: dict = {}
+
+# XLA:CPU's older loop and reduction emitters ("fusion emitters" off): on the UR5 plan they cut the 16-start batch
+# from 4.8 to 3.0 s, one start from 0.42 to 0.39 s and each compile by 15 to 20%, to the same objective
+# (benchmarks/RESULTS.md, session 47). A CPU option, which other backends ignore.
+COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def planner_jit(fn: Callable, **kwargs) -> Callable:
+    """`jax.jit(fn, **kwargs)` with the planner's `COMPILER_OPTIONS`."""
+    return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
 
 
 def full_precision(fn: Callable) -> Callable:
@@ -38,5 +48,5 @@ def compiled(fn: Callable, static: tuple, args: tuple):
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
-    _EXECUTABLES[key] = jax.jit(full_precision(functools.partial(fn, *static))).lower(*args).compile()
+    _EXECUTABLES[key] = planner_jit(full_precision(functools.partial(fn, *static))).lower(*args).compile()
     return _EXECUTABLES[key], time.perf_counter() - t0
