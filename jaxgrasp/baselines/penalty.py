@@ -29,7 +29,7 @@ from ..multilevel import DenseHessian, History, NewtonOptions
 from ..multilevel.newton import LowerReport, newton_minimize
 from ..multilevel.strategies import clip_eigenvalues
 from ..planner import PlanningProblem, PlanOptions, PlanResult
-from ..planner.aot import compiled, full_precision, planner_jit
+from ..planner.aot import compiled, full_precision
 from ..planner.inputs import checked_array
 from ..planner.layout import Layout, ProblemArrays
 from ..planner.levels import PlannerLevels
@@ -149,10 +149,10 @@ def _terms(levels: PlannerLevels, split: _Split, arrays, weights, mu, free, z):
     return top, mu * jnp.sum(_lower_gradients(levels, split, params, free, z) ** 2)
 
 
-_terms_jit = planner_jit(full_precision(_terms), static_argnums=(0, 1))
+_terms_jit = jax.jit(full_precision(_terms), static_argnums=(0, 1))
 
 
-@functools.partial(planner_jit, static_argnums=(0, 1))
+@functools.partial(jax.jit, static_argnums=(0, 1))
 def _penalty_core(
     levels: PlannerLevels,
     options: PlanOptions,

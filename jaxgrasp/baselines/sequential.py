@@ -18,7 +18,7 @@ import numpy as np
 
 from ..multilevel import History, MultilevelProblem, Status
 from ..planner import PlanningProblem, PlanOptions, PlanResult
-from ..planner.aot import compiled, planner_jit
+from ..planner.aot import compiled
 from ..planner.layout import ProblemArrays
 from ..planner.levels import PlannerLevels, tolerances
 from ..planner.options import Weights
@@ -49,7 +49,7 @@ def sequential(scene: Scene | str | Path, options: PlanOptions | None = None, x_
     return problem._result(out, time.perf_counter() - t0, compile_s)
 
 
-@functools.partial(planner_jit, static_argnums=(0, 1))
+@functools.partial(jax.jit, static_argnums=(0, 1))
 def sequential_core(
     levels: PlannerLevels, options: PlanOptions, arrays: ProblemArrays, weights: Weights, x_top: jax.Array
 ) -> SolveOutput:

@@ -11,15 +11,10 @@ import jax
 
 _EXECUTABLES: dict = {}
 
-# XLA:CPU's older loop and reduction emitters ("fusion emitters" off): on the UR5 plan they cut the 16-start batch
-# from 4.8 to 3.0 s, one start from 0.42 to 0.39 s and each compile by 15 to 20%, to the same objective
-# (benchmarks/RESULTS.md, session 47). A CPU option, which other backends ignore.
+# XLA:CPU's older loop and reduction emitters ("fusion emitters" off) for the solves: on the UR5 plan they cut the
+# 16-start batch from 4.8 to 3.0 s, one start from 0.42 to 0.39 s and each compile by 15 to 20%, to the same
+# objective (benchmarks/RESULTS.md, session 47). A CPU option, which other backends ignore.
 COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-
-
-def planner_jit(fn: Callable, **kwargs) -> Callable:
-    """`jax.jit(fn, **kwargs)` with the planner's `COMPILER_OPTIONS`."""
-    return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
 
 
 def full_precision(fn: Callable) -> Callable:
@@ -40,13 +35,15 @@ def full_precision(fn: Callable) -> Callable:
 def compiled(fn: Callable, static: tuple, args: tuple):
     """`fn(*static, *args)` compiled for these argument shapes and dtypes, and the seconds compiling took.
 
-    `static` are hashable leading arguments (levels, options) baked into the program. Executables are kept
-    by (fn, static, shapes), like jit's own cache, so a replan of the same layout reuses one (0 s).
+    `static` are hashable leading arguments (levels, options) baked into the program, which is built with
+    `COMPILER_OPTIONS`. Executables are kept by (fn, static, shapes), like jit's own cache, so a replan of the same
+    layout reuses one (0 s).
     """
     leaves, treedef = jax.tree.flatten(args)
     key = (fn, static, treedef, tuple((a.shape, a.dtype) for a in leaves))
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
-    _EXECUTABLES[key] = planner_jit(full_precision(functools.partial(fn, *static))).lower(*args).compile()
+    lowered = jax.jit(full_precision(functools.partial(fn, *static))).lower(*args)
+    _EXECUTABLES[key] = lowered.compile(compiler_options=COMPILER_OPTIONS)
     return _EXECUTABLES[key], time.perf_counter() - t0

@@ -15,7 +15,6 @@ import numpy as np
 from ..errors import SceneError
 from ..robots import Robot, sphere_centers, tcp_poses
 from ..scene import Scene, block_pose_at_pick, box_covering_spheres, matrix_from_quat
-from .aot import planner_jit
 from .options import PlanOptions
 
 STATIC, CARRIED, HANDOVER = 0, 1, 2
@@ -129,7 +128,7 @@ def _top_down_theta(block_quat) -> float:
     return float(np.arctan2(-r[2, 0], r[2, 1]))
 
 
-@planner_jit
+@jax.jit
 def _home_kinematics(robot: Robot, q_home: jax.Array) -> tuple[jax.Array, jax.Array]:
     """The arms' TCP positions at home and the sphere heights' derivatives there, `d z / d q` `(S, dof)`.
 

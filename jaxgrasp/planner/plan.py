@@ -17,7 +17,7 @@ from ..robots import Robot, load_robot
 from ..scene import Scene
 from ..scene.rotations import quat_from_matrix
 from . import terms
-from .aot import compiled, full_precision, planner_jit
+from .aot import compiled, full_precision
 from .inputs import (
     TOP_LAYOUT,
     checked_array,
@@ -377,7 +377,7 @@ class TopDerivatives(NamedTuple):
     d_pose: jax.Array  # (pose dims, num_top) dx_pose*/dx_top
 
 
-@functools.partial(planner_jit, static_argnums=(0, 1))
+@functools.partial(jax.jit, static_argnums=(0, 1))
 @full_precision
 def _top_derivatives(levels, options, arrays, weights, x_top, lowers, warm):
     # One forward-mode pass gives all of them: the objective and the lower solutions ride along as values, and
@@ -408,7 +408,7 @@ def block_trajectories(problem: PlanningProblem, result: PlanResult) -> tuple[np
     )
 
 
-@functools.partial(planner_jit, static_argnums=0)
+@functools.partial(jax.jit, static_argnums=0)
 @full_precision
 def _block_poses(levels: PlannerLevels, arrays: ProblemArrays, x_top, q):
     from ..robots.kinematics import tcp_and_spheres

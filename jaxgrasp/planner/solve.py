@@ -13,7 +13,6 @@ from ..multilevel import History, NewtonOptions, Solution, newton, solve_flat
 from ..objectives import rotation_angle
 from ..robots.kinematics import tcp_and_spheres
 from . import terms
-from .aot import planner_jit
 from .layout import Layout, ProblemArrays
 from .levels import PlannerLevels, tolerances
 from .options import PlanOptions, Weights
@@ -103,7 +102,7 @@ def lower_warm_start(
     return initial_motion(levels.layout, arrays, x_pose), x_pose
 
 
-@functools.partial(planner_jit, static_argnums=(0, 1))
+@functools.partial(jax.jit, static_argnums=(0, 1))
 def solve_core(
     levels: PlannerLevels,
     options: PlanOptions,
