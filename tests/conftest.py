@@ -4,15 +4,18 @@ The library never sets global JAX configuration (STYLE.md, item 9); only the tes
 optimisation level is lowered for the tests: nested solves produce large programs whose LLVM optimisation
 dominates compile time on a 2-core CI machine, while the tests care about results, not speed (benchmarks run
 with the default level). XLA:CPU's older emitters, which the planner's solves are compiled with
-(`aot.COMPILER_OPTIONS`), build the tests' other programs too (the solver's test problems and the derivatives):
+(`aot.CPU_COMPILER_OPTIONS`), build the tests' other programs too (the solver's test problems and the derivatives):
 with them the suite took 667 s instead of 926 s.
 """
 
 import os
+from importlib.metadata import version
 
+# The emitters' flag is asked for in jaxlib 0.10 only, the version tested: 0.11.2 has no such flag, and an unknown
+# flag in XLA_FLAGS ends the process.
+OLDER_EMITTERS = " --xla_cpu_use_fusion_emitters=false" if version("jaxlib").startswith("0.10.") else ""
 os.environ.setdefault(
-    "XLA_FLAGS",
-    "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true --xla_cpu_use_fusion_emitters=false",
+    "XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true" + OLDER_EMITTERS
 )
 # The CLI turns on a persistent compilation cache in the user's home; tests that call it in-process must not
 # (it would also apply to every later compilation of the test session).
