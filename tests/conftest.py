@@ -3,9 +3,9 @@
 The library never sets global JAX configuration (STYLE.md, item 9); only the tests do. XLA's backend
 optimisation level is lowered for the tests: nested solves produce large programs whose LLVM optimisation
 dominates compile time on a 2-core CI machine, while the tests care about results, not speed (benchmarks run
-with the default level). XLA:CPU's older emitters, which the planner's solves are compiled with
-(`aot.CPU_COMPILER_OPTIONS`), build the tests' other programs too (the solver's test problems and the derivatives):
-with them the suite took 667 s instead of 926 s.
+with the default level). At that level XLA:CPU's older emitters compile the tests' programs faster too: with them
+the suite took 618 to 667 s instead of 790 to 939 s (at the default level they gain nothing measurable,
+benchmarks/RESULTS.md, session 47).
 """
 
 import os

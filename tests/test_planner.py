@@ -14,7 +14,7 @@ import pytest
 from jaxgrasp import PlanningProblem, PlanOptions, PlanResult, Screening, Weights, replan
 from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.multilevel import banded_to_dense
-from jaxgrasp.planner import aot, batch, starts, terms
+from jaxgrasp.planner import batch, starts, terms
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.batch import _named_loop
 from jaxgrasp.planner.solve import NESTED_GROUP_MAX, group_loop, home_pose
@@ -195,6 +195,7 @@ def test_replan_starts_from_the_previous_plan_and_reuses_its_executable(blocked_
 
 def test_options_that_name_the_loop_auto_picks_share_its_program(blocked_results):
     """One start runs the nested loop whether the options say "auto" or "nested": one compiled program."""
+    from jaxgrasp.planner import aot
 
     programs = len(aot._EXECUTABLES)  # the blocked scene's solve: the CPU's defaults, which name "nested"
     auto = PlanningProblem(blocked_center_scene(), PlanOptions().replace(batch_loop="auto"))
@@ -247,27 +248,6 @@ def test_compiled_solves_multiply_float32_at_full_precision_and_are_reused():
     assert "operand_precision={highest,highest}" in executable.as_text()
     np.testing.assert_allclose(executable(a, a), 6.0)
     assert compiled(scaled_product, (2.0,), (a, a)) == (executable, 0.0)
-
-
-def test_cpu_programs_ask_for_the_older_emitters_and_compile_without_them_where_refused():
-    class Lowered:  # records the options of each compile; refuses them as a jaxlib without the option does
-        def __init__(self, refuse):
-            self.refuse, self.asked = refuse, []
-
-        def compile(self, compiler_options=None):
-            self.asked.append(compiler_options)
-            if compiler_options and self.refuse:
-                raise jax.errors.JaxRuntimeError("INVALID_ARGUMENT: No such compile option: 'xla_cpu_...'")
-            return "executable"
-
-    for platform, refuse, asked in [
-        ("cpu", False, [aot.CPU_COMPILER_OPTIONS]),
-        ("cpu", True, [aot.CPU_COMPILER_OPTIONS, None]),
-        ("gpu", False, [None]),  # a GPU refuses every XLA:CPU option
-    ]:
-        lowered = Lowered(refuse)
-        assert aot._compile(lowered, platform) == "executable" and lowered.asked == asked
-    assert aot._platform([np.ones(2), jnp.ones(2)]) == "cpu" == aot._platform([np.ones(2)])
 
 
 def test_device_defaults_cpu_in_turn_banded_nested_gpu_batched_dense_auto_one_trial_on_both():
