@@ -161,16 +161,19 @@ def _solver(problem, k: int, screen_round: int | None):
     """solve() -> the batch's outputs: `solve_starts`, or with `screen_round` only the first round of a screened
     batch (every start capped at that many top-level iterations; the full solve's program, the cap traced). The
     kept starts' continuation is left out: a few starts' solve, timed apart before (one start, about 0.07 s)."""
+    import jax
+
     from jaxgrasp.planner.batch import _cold, _devices_and_chunk, _prepare, solve_starts
 
     if screen_round is None:
         return lambda: solve_starts(problem, k)
     devices, chunk = _devices_and_chunk(k, None, "auto")
-    run, compile_s = _prepare(problem, screen_round, devices, chunk, _cold(problem, *problem.start_guesses(k)))
+    cold = _cold(problem, *problem.start_guesses(k))
+    run, compile_s = _prepare(problem, screen_round, devices, chunk, cold)
 
     def solve():
         t0 = time.perf_counter()
-        out = run()
+        out = jax.device_get(run(cold))
         return _Round(out.objective, out.iterations, None, compile_s, time.perf_counter() - t0)
 
     return solve

@@ -63,10 +63,10 @@ def main() -> None:
     print("|---:|---:|---:|---|---:|---|---:|---:|")
     rows, uncapped = {}, None
     for cap in [None, *args.caps]:
-        solve, compile_s = _prepare(problem, args.iterations, devices, chunk, cold, cap)
-        solve()  # the first run after a compile is slow on a GPU
+        run, compile_s = _prepare(problem, args.iterations, devices, chunk, cold, cap)
+        jax.device_get(run(cold))  # the first run after a compile is slow on a GPU
         t0 = time.perf_counter()
-        out = solve()
+        out = jax.device_get(run(cold))
         round_s = time.perf_counter() - t0
         objective = np.asarray(out.objective)
         steps = np.asarray(out.history.lower_iterations[:, 0])  # both lower levels' Newton steps, first evaluation

@@ -3,10 +3,10 @@ and then in turn as `--screen` runs them.
 
 A screened batch (`jaxgrasp bench --screen ITERATIONS:KEEP`) runs two programs: the round, K starts capped at
 ITERATIONS top-level iterations, and the continuation, the KEEP kept starts warm-started from where the round left
-them. It times each alone, then both in turn with the host's work between them ("prepare": the kept starts'
-arrays and the continuation's program looked up and checked against the device's memory). That is how the
-screened batch's missing 0.5 s on a GPU was found: not in either program but in the prepare, where XLA's memory
-analysis was read again before every run (benchmarks/RESULTS.md, session 45).
+them. It times each alone, then both in turn with the host's work between them ("prepare": the kept starts
+picked and their arrays gathered; until session 48 also the continuation's program looked up and checked against
+the device's memory). That is how the screened batch's missing 0.5 s on a GPU was found: not in either program but
+in the prepare, where XLA's memory analysis was read again before every run (benchmarks/RESULTS.md, session 45).
 
 Both programs compile at once in two threads; `jaxgrasp bench --screen` compiles them one after the other. That
 saved no time (405 s at once on an H200, against session 43's 407 s one after the other on another H200), so the
@@ -51,7 +51,7 @@ def main() -> None:
     from jaxgrasp.bench import BenchSettings, bench_problem, load_suite
     from jaxgrasp.planner import Screening
     from jaxgrasp.planner.batch import _cold, _devices_and_chunk, _prepare
-    from jaxgrasp.planner.screening import continuation_starts
+    from jaxgrasp.planner.screening import RANKED, continuation_starts
 
     screen = Screening.parse(args.screen)
     k = args.starts
@@ -66,29 +66,39 @@ def main() -> None:
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         round_job = pool.submit(_prepare, problem, screen.iterations, devices, chunk, cold, screen.motion_iterations)
         continuation_job = pool.submit(_prepare, problem, None, keep_devices, chunk, placeholder)
-        (first_round, round_compile), (_, continuation_compile) = round_job.result(), continuation_job.result()
+        (first_round, round_compile), (continuation, continuation_compile) = (
+            round_job.result(),
+            continuation_job.result(),
+        )
     print(
         f"compiled in {time.perf_counter() - t0:.1f} s (round {round_compile:.1f} s, continuation "
         f"{continuation_compile:.1f} s, at once) on {jax.devices()[0].device_kind}",
         flush=True,
     )
 
-    def continuation_of(screened):
-        return _prepare(problem, None, keep_devices, chunk, continuation_starts(screened, screen.keep)[1])[0]
+    def round_():
+        return jax.device_get(first_round(cold))
 
-    screened, first_s = _timed(first_round)
-    continuation = continuation_of(screened)
-    _, continuation_first_s = _timed(continuation)
+    screened, first_s = _timed(round_)
+    kept, warm = continuation_starts(screened, screen.keep)
+    _, continuation_first_s = _timed(lambda: jax.device_get(continuation(warm)))
     alone = dict(
-        round=[_timed(first_round)[1] for _ in range(args.repeats)],
-        continuation=[_timed(continuation)[1] for _ in range(args.repeats)],
+        round=[_timed(round_)[1] for _ in range(args.repeats)],
+        continuation=[_timed(lambda: jax.device_get(continuation(warm)))[1] for _ in range(args.repeats)],
     )
-    in_turn = []
+    in_turn = []  # as `screening.solve_screened` runs them
     for _ in range(args.repeats):
-        screened, round_s = _timed(first_round)
-        continuation, prepare_s = _timed(lambda screened=screened: continuation_of(screened))
-        continued, continuation_s = _timed(continuation)
-        in_turn.append(dict(round=round_s, prepare=prepare_s, continuation=continuation_s))
+        t0 = time.perf_counter()
+        out = first_round(cold)
+        ranked = out._replace(**jax.device_get({name: getattr(out, name) for name in RANKED}))
+        t1 = time.perf_counter()
+        kept, warm = continuation_starts(ranked, screen.keep)
+        t2 = time.perf_counter()
+        continued = continuation(warm)
+        jax.device_get(out)
+        continued = jax.device_get(continued)
+        t3 = time.perf_counter()
+        in_turn.append(dict(round=t1 - t0, prepare=t2 - t1, continuation=t3 - t2))
     row = dict(
         scene=scene.name,
         K=k,

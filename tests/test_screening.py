@@ -74,18 +74,24 @@ def test_a_screened_solve_reports_its_screening_round_apart():
     # prepared (compiled) before the clock starts.
     screened = _output(4, 2, objective=[4.0, 1.0, 3.0, 2.0], iterations=[2, 2, 1, 2], status=[1, 1, 0, 1])
     continued = _output(2, 5, objective=[0.5, 0.25], iterations=[3, 5], status=[0, 1])
-    calls = []
+    prepared, runs = [], []
 
     def prepare(cap, starts, motion_cap):
-        calls.append((cap, starts[0].shape[0], starts[4], motion_cap))
-        if cap is not None:
-            return lambda: time.sleep(0.05) or screened, 2.0
-        return lambda: time.sleep(0.1) or continued, 3.0
+        prepared.append((cap, starts[0].shape[0], starts[4], motion_cap))
+        seconds, output = (0.05, screened) if cap is not None else (0.1, continued)
+
+        def run(starts):
+            runs.append((cap, starts[0].shape[0], starts[4], starts[0][:, 0].tolist()))
+            time.sleep(seconds)
+            return output
+
+        return run, 2.0 if cap is not None else 3.0
 
     starts = (np.zeros((4, 3)), np.zeros((4, 6)), np.zeros((4, 5, 6)), np.zeros((4, 5, 6)), False)
     result = solve_screened(prepare, starts, Screening(2, 2, motion_iterations=12))
     # The round with its trajectory cap; the continuation (kept starts, warm) with the options' own.
-    assert calls == [(2, 4, False, 12), (None, 2, False, None), (None, 2, True, None)]
+    assert prepared == [(2, 4, False, 12), (None, 2, False, None)]
+    assert runs == [(2, 4, False, [0.0] * 4), (None, 2, True, [0.0, 1.0])]  # warm from the kept starts' grasps
     assert result.compile_s == 5.0 and 0.05 <= result.round_s and result.round_s + 0.1 <= result.solve_s
     assert result.output.objective.tolist() == [0.5, 0.25, 3.0, 2.0]  # kept: start 0 (the default) and the best, 1
 

@@ -75,9 +75,9 @@ def solve_starts(
     cold = _cold(problem, guesses, offsets)
     round_s = None
     if screen is None or starts <= screen.keep:
-        solve, compile_s = _prepare(problem, None, devices, chunk, cold)
+        run, compile_s = _prepare(problem, None, devices, chunk, cold)
         t0 = time.perf_counter()
-        out = solve()
+        out = jax.device_get(run(cold))
         solve_s = time.perf_counter() - t0
     else:
         # The kept starts use no more devices than there are of them.
@@ -134,49 +134,51 @@ def _cold(problem: PlanningProblem, guesses, offsets):
 
 
 def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start, motion_cap: int | None = None):
-    """`start` solved sharded over `devices` with the top level capped at `cap` iterations (None: the options'
-    cap; traced, so both screening rounds of a shape share a program) and each trajectory at `motion_cap` (None:
-    the options' cap; `screening.motion_capped`): a thunk that runs the compiled program and returns the real
-    starts' numpy outputs, and the seconds compiling took (0 if cached)."""
-    executable, args, compile_s = _program(problem, cap, devices, chunk, start, motion_cap)
+    """`start`'s batch solved sharded over `devices` with the top level capped at `cap` iterations (None: the
+    options' cap; traced, so both screening rounds of a shape share a program) and each trajectory at `motion_cap`
+    (None: the options' cap; `screening.motion_capped`): a function that runs the compiled program on start arrays
+    of `start`'s shapes (numpy or device arrays) and returns the real starts' outputs as device arrays without
+    waiting for them, and the seconds compiling took (0 if cached)."""
+    executable, place, compile_s = _program(problem, cap, devices, chunk, start, motion_cap)
     k = start[0].shape[0]
+    padded = -(-k // len(devices)) * len(devices)
 
-    def solve():
-        return jax.tree.map(lambda a: np.asarray(a)[:k], jax.block_until_ready(executable(*args)))
+    def run(starts):
+        out = executable(*place(starts))
+        return out if padded == k else jax.tree.map(lambda a: a[:k], out)
 
-    return solve, compile_s
+    return run, compile_s
 
 
 def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start, motion_cap: int | None = None):
-    """The compiled sharded solve, its device arguments and the seconds compiling took (0 if cached). The starts
-    are padded up to a multiple of the device count with copies of the first."""
-    x_top0, x_pose0, x_motion0, offsets, warm = start
+    """The compiled sharded solve, a function that puts start arrays of `start`'s shapes on the devices as its
+    arguments, and the seconds compiling took (0 if cached). The starts are padded up to a multiple of the device
+    count with copies of the first."""
     mesh = Mesh(np.array(devices), (AXIS,))
-    k = x_top0.shape[0]
+    k = start[0].shape[0]
     padded = -(-k // len(devices)) * len(devices)
     dtype = problem.arrays.q_home.dtype
     along, replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
+    # Put once: between a screened batch's two rounds every host operation delays the continuation.
+    shared = jax.device_put((problem.arrays, problem.weights), replicated)
+    cap_arg = jax.device_put(top_steps(problem.static_options, cap), replicated)
 
     def padded_copy(a):
         a = jnp.asarray(a)
-        # Unpadded arrays skip the concatenation: between a screened batch's two rounds each eager op is host time.
         return a if padded == k else jnp.concatenate([a, jnp.repeat(a[:1], padded - k, axis=0)])
 
-    per_start = [jax.device_put(padded_copy(a).astype(dtype), along) for a in (x_top0, x_pose0, x_motion0, offsets)]
-    args = (
-        jax.device_put(problem.arrays, replicated),
-        jax.device_put(problem.weights, replicated),
-        *per_start,
-        jax.device_put(jnp.bool_(warm), replicated),
-        jax.device_put(top_steps(problem.static_options, cap), replicated),
-    )
+    def place(starts):
+        *per_start, warm = starts
+        per_start = [jax.device_put(padded_copy(a).astype(dtype), along) for a in per_start]
+        return (*shared, *per_start, jax.device_put(jnp.bool_(warm), replicated), cap_arg)
+
     shard = padded // len(devices)
     options = motion_capped(problem.static_options, motion_cap)
     static = (problem.levels, _named_loop(options, shard, chunk), mesh, chunk)
-    executable, compile_s = compiled(_sharded_solve, static, args)
+    executable, compile_s = compiled(_sharded_solve, static, place(start))
     fix = "pass a smaller --chunk (solve_starts' chunk: starts solved together per device), {fitting} at most"
     check_fits(executable, devices[0], shard if chunk is None else min(chunk, shard), fix)
-    return executable, args, compile_s
+    return executable, place, compile_s
 
 
 def _named_loop(options, shard: int, chunk: int | None):

@@ -185,9 +185,9 @@ class PlanningProblem:
         if checked_screen(screen) is not None and start[0].shape[0] > screen.keep:
             out, compile_s, elapsed, _ = solve_screened(self._prepare, start, screen)
             return self._result(out, elapsed, compile_s)
-        solve, compile_s = self._prepare(None, start)
+        run, compile_s = self._prepare(None, start)
         t0 = time.perf_counter()
-        out = solve()
+        out = run(start)
         return self._result(out, time.perf_counter() - t0, compile_s)
 
     def compile(self, starts: int = 1, warm: PlanResult | None = None) -> float:
@@ -195,26 +195,34 @@ class PlanningProblem:
         return self._prepare(None, self._starts(starts, None, warm))[1]
 
     def _prepare(self, cap: int | None, start: tuple, motion_cap: int | None = None):
-        """The solve of `start` (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at `cap`
-        (None: the options' cap; a traced argument, so every cap runs one program) and each trajectory at
-        `motion_cap` (None: the options' cap; `screening.motion_capped`): a thunk returning numpy outputs, and
-        the seconds compiling took."""
+        """The solve of `start`'s batch (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at
+        `cap` (None: the options' cap; a traced argument, so every cap runs one program) and each trajectory at
+        `motion_cap` (None: the options' cap; `screening.motion_capped`): a function from start arrays of those
+        shapes to numpy outputs, and the seconds compiling took."""
         # Starts vmapped together on an accelerator; on a CPU one at a time (`starts.default_chunk`), each by a run
         # of the one-start program, so that no K needs a compile of its own.
         k = start[0].shape[0]
+        group = default_chunk(jax.devices()) or k
         dtype = self.arrays.q_home.dtype
-        per_start = tuple(jnp.asarray(a).astype(dtype) for a in start[:4])
-        groups = split_groups(per_start, default_chunk(jax.devices()) or k)
         shared = (self.arrays, self.weights)
-        run = (jnp.bool_(start[4]), top_steps(self.static_options, cap))
+        cap_arg = top_steps(self.static_options, cap)
+
+        def groups(starts):
+            return split_groups(tuple(jnp.asarray(a).astype(dtype) for a in starts[:4]), group)
+
         # The loop "auto" picks for this group size, named: options that differ only in naming it share a program.
         options = motion_capped(self.static_options, motion_cap)
-        loop = group_loop(options.batch_loop, groups[0][0].shape[0])
+        loop = group_loop(options.batch_loop, min(group, k))
         static = (self.levels, options.replace(batch_loop=loop), None)  # a group's starts all at once
-        executable, compile_s = compiled(_solve, static, (*shared, *groups[0], *run))
+        executable, compile_s = compiled(_solve, static, (*shared, *groups(start)[0], jnp.bool_(start[4]), cap_arg))
         fix = "solve at most {fitting} starts at a time on this device"
-        check_fits(executable, jax.devices()[0], groups[0][0].shape[0], fix)
-        return lambda: join_groups([executable(*shared, *g, *run) for g in groups], k), compile_s
+        check_fits(executable, jax.devices()[0], min(group, k), fix)
+
+        def run(starts):
+            flags = (jnp.bool_(starts[4]), cap_arg)
+            return join_groups([executable(*shared, *g, *flags) for g in groups(starts)], k)
+
+        return run, compile_s
 
     def _checked_warm(self, warm) -> PlanResult | None:
         shape = (self.layout.num_steps + 1, self.layout.dof)

@@ -79,43 +79,53 @@ class Screening:
 # (x_top0, x_pose0, x_motion0, offsets, warm): the start arrays of a batch (leading axis K) and the shared flag
 # that says whether x_pose0 and x_motion0 are solved lower levels to continue from (or a cold start's guesses).
 Starts = tuple
-# prepare(cap, starts, motion_cap): a thunk that solves `starts` with the top level capped at `cap` iterations
-# (None: the options' own cap; traced) and each trajectory at `motion_cap` (None: the options' own; static, see
-# `motion_capped`), and returns the numpy output; and the seconds compiling it took.
-Prepare = Callable[[int | None, Starts, int | None], tuple[Callable[[], SolveOutput], float]]
+# prepare(cap, starts, motion_cap): a function that solves start arrays of `starts`' shapes with the top level
+# capped at `cap` iterations (None: the options' own cap; traced) and each trajectory at `motion_cap` (None: the
+# options' own; static, see `motion_capped`) and returns the output (device arrays it need not wait for, or numpy);
+# and the seconds compiling it took.
+Prepare = Callable[[int | None, Starts, int | None], tuple[Callable[[Starts], SolveOutput], float]]
 
 
 class ScreenedSolve(NamedTuple):
     output: SolveOutput  # every start's: the kept ones continued, the others as screening left them
     compile_s: float
     solve_s: float  # both rounds and the selection between them
-    round_s: float  # the screening round alone, to its outputs on the host (within solve_s)
+    round_s: float  # the screening round alone, to its `RANKED` outputs on the host (within solve_s)
 
 
 def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> ScreenedSolve:
     """Both rounds of a screened multi-start.
 
     Both rounds are compiled before the clock starts: the second round's shapes do not depend on the
-    first round's values (the cap is a traced argument, so rounds of the same shape share one program). The
-    round's own time is reported apart, to show how a batch's time splits between the K starts' round and the
-    kept starts' continuation (benchmarks/RESULTS.md, GPU).
+    first round's values (the cap is a traced argument, so rounds of the same shape share one program). Between
+    the rounds the host fetches only what picks and starts the kept ones (`RANKED`); the rest of the round's
+    outputs it copies while the continuation runs. The round's own time is reported apart, to show how a batch's
+    time splits between the K starts' round and the kept starts' continuation (benchmarks/RESULTS.md, GPU).
     """
     first_round, compile_s = prepare(screen.iterations, starts, screen.motion_iterations)
     placeholder = (*(a[: screen.keep] for a in starts[:4]), False)
-    compile_s += prepare(None, placeholder, None)[1]
+    continuation, more = prepare(None, placeholder, None)
     t0 = time.perf_counter()
-    screened = first_round()
+    screened = first_round(starts)
+    ranked = screened._replace(**jax.device_get({name: getattr(screened, name) for name in RANKED}))
     round_s = time.perf_counter() - t0
-    kept, warm = continuation_starts(screened, screen.keep)
-    continued = prepare(None, warm, None)[0]()
-    return ScreenedSolve(merge(screened, continued, kept), compile_s, time.perf_counter() - t0, round_s)
+    kept, warm = continuation_starts(ranked, screen.keep)
+    continued = continuation(warm)
+    output = merge(jax.device_get(screened), jax.device_get(continued), kept)
+    return ScreenedSolve(output, compile_s + more, time.perf_counter() - t0, round_s)
+
+
+# The round's outputs that pick the kept starts and start their continuation.
+RANKED = ("objective", "x_top", "x_pose", "trajectory")
 
 
 def continuation_starts(screened: SolveOutput, keep: int) -> tuple[np.ndarray, Starts]:
-    """The kept starts (`kept_starts`) and their start arrays, warm from where the screening round left them."""
-    kept = kept_starts(screened.objective, keep)
-    trajectory = screened.trajectory[kept]
-    return kept, (screened.x_top[kept], screened.x_pose[kept], trajectory, np.zeros_like(trajectory), True)
+    """The kept starts (`kept_starts`) and their start arrays, warm from where the screening round left them
+    (reads only the `RANKED` outputs)."""
+    kept = kept_starts(np.asarray(screened.objective), keep)
+    trajectory = np.asarray(screened.trajectory)[kept]
+    x_top, x_pose = np.asarray(screened.x_top)[kept], np.asarray(screened.x_pose)[kept]
+    return kept, (x_top, x_pose, trajectory, np.zeros_like(trajectory), True)
 
 
 def motion_capped(options: PlanOptions, motion_cap: int | None) -> PlanOptions:
