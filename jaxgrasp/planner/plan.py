@@ -187,7 +187,7 @@ class PlanningProblem:
             return self._result(out, elapsed, compile_s)
         run, compile_s = self._prepare(None, start)
         t0 = time.perf_counter()
-        out = run(start)
+        out = jax.device_get(run(start))
         return self._result(out, time.perf_counter() - t0, compile_s)
 
     def compile(self, starts: int = 1, warm: PlanResult | None = None) -> float:
@@ -198,7 +198,8 @@ class PlanningProblem:
         """The solve of `start`'s batch (x_top0, x_pose0, x_motion0, offsets, warm) with the top level capped at
         `cap` (None: the options' cap; a traced argument, so every cap runs one program) and each trajectory at
         `motion_cap` (None: the options' cap; `screening.motion_capped`): a function from start arrays of those
-        shapes to numpy outputs, and the seconds compiling took."""
+        shapes to the outputs (numpy, or device arrays where one group holds every start), and the seconds
+        compiling took."""
         # Starts vmapped together on an accelerator; on a CPU one at a time (`starts.default_chunk`), each by a run
         # of the one-start program, so that no K needs a compile of its own.
         k = start[0].shape[0]
@@ -220,7 +221,9 @@ class PlanningProblem:
 
         def run(starts):
             flags = (jnp.bool_(starts[4]), cap_arg)
-            return join_groups([executable(*shared, *g, *flags) for g in groups(starts)], k)
+            outputs = [executable(*shared, *g, *flags) for g in groups(starts)]
+            # One group of all the starts (an accelerator's): its device arrays, which the caller need not wait for.
+            return outputs[0] if group == k else join_groups(outputs, k)
 
         return run, compile_s
 
