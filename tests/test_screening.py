@@ -96,6 +96,40 @@ def test_a_screened_solve_reports_its_screening_round_apart():
     assert result.output.objective.tolist() == [0.5, 0.25, 3.0, 2.0]  # kept: start 0 (the default) and the best, 1
 
 
+class _DeviceArray:
+    """A stand-in for a device array that records when the host copies it (as `jax.device_get` does)."""
+
+    def __init__(self, name, value, events):
+        self.name, self.value, self.events = name, value, events
+
+    def copy_to_host_async(self):
+        self.events.append(self.name)
+
+    def __array__(self, dtype=None, copy=None):
+        return self.value
+
+
+def test_between_the_rounds_the_host_fetches_only_the_ranked_outputs():
+    # The rest of the round's outputs are copied while the continuation runs: no host round trip for them.
+    events = []
+    screened = _output(4, 2, objective=[4.0, 1.0, 3.0, 2.0], iterations=[2, 2, 1, 2], status=[1, 1, 0, 1])
+    on_device = screened._replace(
+        **{name: _DeviceArray(name, getattr(screened, name), events) for name in ("status", "clearance", "x_top")}
+    )
+    continued = _output(2, 5, objective=[0.5, 0.25], iterations=[3, 5], status=[0, 1])
+
+    def prepare(cap, starts, motion_cap):
+        if cap is not None:
+            return (lambda starts: on_device), 0.0
+        return (lambda starts: events.append("continuation") or continued), 0.0
+
+    starts = (np.zeros((4, 3)), np.zeros((4, 6)), np.zeros((4, 5, 6)), np.zeros((4, 5, 6)), False)
+    result = solve_screened(prepare, starts, Screening(0, 2))
+    assert events[:2] == ["x_top", "continuation"]  # x_top starts the kept ones; the others wait
+    assert sorted(events[2:]) == ["clearance", "status"]
+    assert result.output.status.tolist() == [0, 1, SCREENED_OUT, SCREENED_OUT]
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

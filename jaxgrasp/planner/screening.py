@@ -111,7 +111,7 @@ def solve_screened(prepare: Prepare, starts: Starts, screen: Screening) -> Scree
     round_s = time.perf_counter() - t0
     kept, warm = continuation_starts(ranked, screen.keep)
     continued = continuation(warm)
-    output = merge(jax.device_get(screened), jax.device_get(continued), kept)
+    output = merge(jax.device_get(ranked), jax.device_get(continued), kept)  # the ranked ones fetched already
     return ScreenedSolve(output, compile_s + more, time.perf_counter() - t0, round_s)
 
 
