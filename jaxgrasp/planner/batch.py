@@ -165,6 +165,7 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start, m
 
     def padded_copy(a):
         a = jnp.asarray(a)
+        # Unpadded arrays skip the concatenation: between a screened batch's two rounds each eager op is host time.
         return a if padded == k else jnp.concatenate([a, jnp.repeat(a[:1], padded - k, axis=0)])
 
     def place(starts):
