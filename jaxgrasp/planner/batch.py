@@ -141,11 +141,10 @@ def _prepare(problem: PlanningProblem, cap: int | None, devices, chunk, start, m
     waiting for them, and the seconds compiling took (0 if cached)."""
     executable, place, compile_s = _program(problem, cap, devices, chunk, start, motion_cap)
     k = start[0].shape[0]
-    padded = -(-k // len(devices)) * len(devices)
 
     def run(starts):
         out = executable(*place(starts))
-        return out if padded == k else jax.tree.map(lambda a: a[:k], out)
+        return out if out.objective.shape[0] == k else jax.tree.map(lambda a: a[:k], out)  # padded starts dropped
 
     return run, compile_s
 

@@ -213,11 +213,11 @@ class PlanningProblem:
 
         # The loop "auto" picks for this group size, named: options that differ only in naming it share a program.
         options = motion_capped(self.static_options, motion_cap)
-        loop = group_loop(options.batch_loop, min(group, k))
+        loop = group_loop(options.batch_loop, group)
         static = (self.levels, options.replace(batch_loop=loop), None)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups(start)[0], jnp.bool_(start[4]), cap_arg))
         fix = "solve at most {fitting} starts at a time on this device"
-        check_fits(executable, jax.devices()[0], min(group, k), fix)
+        check_fits(executable, jax.devices()[0], group, fix)
 
         def run(starts):
             flags = (jnp.bool_(starts[4]), cap_arg)
