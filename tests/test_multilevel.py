@@ -942,6 +942,33 @@ def test_a_traced_top_level_cap_stops_both_loops_where_the_static_cap_does(hessi
         np.testing.assert_allclose(solution.stats.history.grad_norm[:, :3], expected_k.stats.history.grad_norm[:, :3])
 
 
+def test_an_evaluation_at_the_guesses_is_a_solve_capped_at_zero_iterations():
+    # A screening round at the guesses runs `evaluate`, a program without the top-level loop: each start must get
+    # what the capped solve gives it, in the nested loop, the flat one and unbatched, statistics and history too.
+    tols = (1e-12, 1e-11, 1e-8)
+    starts = jnp.asarray(1.5 * np.random.default_rng(0).normal(size=(5, N_TOP)))
+    warm = (jnp.zeros((5, N_STEPS, DIM)), jnp.zeros((5, N_MID)))
+    problem = flat_stack(NewtonOptions(max_steps=6), DenseHessian())
+    cap = jnp.int32(0)
+    evaluated = jax.jit(jax.vmap(problem.evaluate, in_axes=(0, 0, None, None)))(starts, warm, T_PARAMS, tols)
+    nested = jax.jit(jax.vmap(problem.solve, in_axes=(0, 0, None, None, None)))(starts, warm, T_PARAMS, tols, cap)
+    flat = jax.jit(solve_flat, static_argnums=(0, 5))(problem, starts, warm, T_PARAMS, tols, 0.0, cap)
+    first = jax.tree.map(lambda a: a[0], (starts, warm))
+    alone = jax.tree.map(lambda a: a[None], jax.jit(problem.evaluate)(*first, T_PARAMS, tols))
+    assert np.all(np.isfinite(evaluated.stats.objective)) and np.all(np.asarray(evaluated.lower_ok))
+    for solution in (nested, flat):
+        for name in ("status", "iterations", "lower_iterations", "lower_ok"):
+            np.testing.assert_array_equal(getattr(evaluated.stats, name), getattr(solution.stats, name), err_msg=name)
+        for x, x_solved in zip(evaluated.xs, solution.xs, strict=True):
+            np.testing.assert_allclose(x, x_solved, rtol=0, atol=1e-12)
+        for got, want in zip(evaluated.stats.history, solution.stats.history, strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-12)  # entry 0 written, the rest NaN (or 0) alike
+        np.testing.assert_allclose(evaluated.stats.objective, solution.stats.objective, rtol=1e-12)
+        assert np.all(np.isnan(solution.stats.grad_norm)) and np.all(np.isnan(evaluated.stats.grad_norm))
+    for got, want in zip(jax.tree.leaves(alone), jax.tree.leaves(evaluated), strict=True):
+        np.testing.assert_allclose(got[:1], want[:1], rtol=1e-12)
+
+
 def test_flat_loop_refuses_a_middle_level_that_reads_the_levels_below():
     with pytest.raises(ValueError, match=r"level 1 .*uses_lower=True"):
         solve_flat(DENSE_TRI, jnp.zeros((2, N_TOP)), (jnp.zeros((2, N_BOT)), jnp.zeros((2, N_MID))), T_PARAMS, TRI_TOLS)

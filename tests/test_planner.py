@@ -290,10 +290,12 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
 
     # Every start two top-level iterations (or none: ranked at their guesses), then the best one on to the cap
     # (warm): on a CPU both rounds are runs of the one-start program (the cap is a traced argument), so screening
-    # compiles nothing either.
-    for iterations in (2, 0):
-        screened = problem.solve(x_top0=guesses, screen=Screening(iterations=iterations, keep=1))
-        assert screened.compile_time_s == 0
+    # compiles nothing either. A round whose trajectories are capped has a program of its own, and at the guesses
+    # that program is an evaluation (`solve.evaluate_group`, no top-level loop); a cap of 30 stops none of these.
+    for screen in (Screening(2, keep=1), Screening(0, keep=1), Screening(0, keep=1, motion_iterations=30)):
+        iterations = screen.iterations
+        screened = problem.solve(x_top0=guesses, screen=screen)
+        assert (screened.compile_time_s > 0) == (screen.motion_iterations is not None)
         statuses = screened.starts["statuses"]
         (kept,) = [i for i, s in enumerate(statuses) if s != "screened_out"]
         assert screened.starts["best"] == kept and sum(s == "screened_out" for s in statuses) == 3
@@ -315,25 +317,28 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
         np.testing.assert_allclose(screened.trajectory, alone.trajectory, atol=1e-7)
 
 
-def test_a_screening_rounds_trajectory_cap_is_compiled_into_its_own_program_only(monkeypatch):
+def test_a_screening_rounds_trajectory_cap_and_evaluation_are_compiled_into_its_own_program_only(monkeypatch):
     # Both ways a screened solve compiles (a plan's one-start program, the bench's sharded one) build the round's
-    # program with the cap and every other with the options' own. Compiling is faked: this checks the options
-    # each program is built from, not a solve (the GPU bench and screen_motion_caps.py measure those).
+    # program with the cap and every other with the options' own, and a round at the guesses that has a program
+    # of its own as an evaluation. Compiling is faked: this checks the options each program is built from, not a
+    # solve (the GPU bench and screen_motion_caps.py measure those).
     problem = PlanningProblem(ur5_scene())
     built = []
 
     def fake_compiled(fn, static, args):
-        built.append(static[1].max_motion_iterations)
+        built.append((static[1].max_motion_iterations, static[-1]))  # the cap, and whether it evaluates at the guesses
         return object(), 0.0
 
     for module in (plan_module, batch):
         monkeypatch.setattr(module, "compiled", fake_compiled)
     start = batch._cold(problem, *problem.start_guesses(2))
     problem._prepare(0, start, 8)
+    problem._prepare(0, start)  # on a CPU an uncapped round at the guesses runs the one-start program
     problem._prepare(None, start)
     batch._prepare(problem, 0, jax.devices()[:1], 1, start, 8)
+    batch._prepare(problem, 0, jax.devices()[:1], 1, start)  # the bench's rounds are sharded: programs of their own
     batch._prepare(problem, None, jax.devices()[:1], 1, start)
-    assert built == [8, 40, 8, 40]
+    assert built == [(8, True), (40, False), (40, False), (8, True), (40, True), (40, False)]
 
 
 def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():

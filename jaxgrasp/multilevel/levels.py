@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-from .newton import LowerReport, NewtonOptions, NewtonStats, Status, newton_minimize
+from .newton import History, LowerReport, NewtonOptions, NewtonStats, Status, newton_minimize
 from .strategies import BandedHessian, BlockDiagonalHessian, DenseHessian, Objective
 
 
@@ -260,6 +260,43 @@ class MultilevelProblem:
         k = self.num_levels - 1
         x, lowers, stats = self.solve_level(k, x_top0, lowers_warm, (), params, tols, top_steps)
         return Solution((*lowers, x), stats, stats.lower_ok)
+
+    def evaluate(self, x_top, lowers_warm, params, tols) -> Solution:
+        """The stack at a top-level point: the levels below solved for it (from `lowers_warm`) and the top
+        objective there, as `solve(..., top_steps=0)` returns them (for a top level with `max_steps` >= 1).
+
+        The statistics are a capped solve's: no iteration and no Newton system, so the gradient is NaN and the
+        status MAX_STEPS, or NONFINITE where the objective is not finite (then, as there, the lowers stay at
+        their warm start unless the top level has `uses_lower=False`; only the lower iterations differ, which
+        `solve` counts again at each of its line search's re-evaluations of the point). No top-level loop is
+        traced: under `vmap` a batch of points runs the lower levels' loops alone, without the top level's
+        per-iteration bookkeeping, and compiles without its Newton system (a screening round at the guesses).
+        """
+        k = self.num_levels - 1
+        top = self.levels[k]
+        lowers, report = self.solve_below(k, x_top, lowers_warm, (), params, tols)
+        f = top.objective(x_top, lowers, (), params)
+        finite = jnp.isfinite(f)
+        if top.uses_lower:  # static: `solve`'s line search keeps its warm start where no trial is accepted
+            lowers = jax.tree.map(lambda a, b: jnp.where(finite, a, b), lowers, lowers_warm)
+            lower_ok = report.ok | ~finite
+        else:
+            lower_ok = report.ok
+        dtype = f.dtype
+        size = top.options.max_steps + 1
+        nan = jnp.full((size,), jnp.nan, dtype)
+        # Where the objective is not finite, `solve` records the initial +inf and the zero gradient it starts from.
+        history = History(
+            nan.at[0].set(jnp.where(finite, f, jnp.inf)),
+            nan.at[0].set(jnp.where(finite, jnp.nan, 0.0)),
+            nan.at[0].set(0.0),
+            jnp.zeros(size, jnp.int32).at[0].set(report.iterations),
+        )
+        status = jnp.where(finite, Status.MAX_STEPS, Status.NONFINITE).astype(jnp.int32)
+        grad_norm = jnp.where(finite, jnp.nan, 0.0).astype(dtype)
+        objective = jnp.where(finite, f, jnp.inf)
+        stats = NewtonStats(status, jnp.int32(0), grad_norm, objective, report.iterations, lower_ok, history)
+        return Solution((*lowers, x_top), stats, lower_ok)
 
     def reduced_objective(self, k: int, x_k, lowers_warm, uppers, params, tols):
         """F_k(x_k) = O_k(x_k, lowers*(x_k), uppers, params): level k's objective with the levels below re-solved.

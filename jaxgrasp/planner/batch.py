@@ -24,7 +24,7 @@ from .aot import compiled
 from .memory import check_fits, program_sizes
 from .plan import PlanningProblem, _solve, _status
 from .result import STATUS_NAMES, feasible
-from .screening import Screening, motion_capped, solve_screened, top_steps
+from .screening import Screening, at_guesses, motion_capped, solve_screened, top_steps
 from .solve import group_loop, home_pose
 from .starts import default_chunk
 
@@ -174,7 +174,8 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start, m
 
     shard = padded // len(devices)
     options = motion_capped(problem.static_options, motion_cap)
-    static = (problem.levels, _named_loop(options, shard, chunk), mesh, chunk)
+    # A round's batch has a shape or a mesh of its own: it shares no program with the kept starts' continuation.
+    static = (problem.levels, _named_loop(options, shard, chunk), mesh, chunk, at_guesses(cap, own_program=True))
     executable, compile_s = compiled(_sharded_solve, static, place(start))
     fix = "pass a smaller --chunk (solve_starts' chunk: starts solved together per device), {fitting} at most"
     check_fits(executable, devices[0], shard if chunk is None else min(chunk, shard), fix)
@@ -212,9 +213,9 @@ def _starts_program(problem: PlanningProblem, starts: int, devices, chunk):
     return _program(problem, None, devices, chunk, _cold(problem, guesses, offsets))[0]
 
 
-def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, arrays, weights, *starts):
+def _sharded_solve(levels, options, mesh: Mesh, chunk: int | None, evaluate: bool, arrays, weights, *starts):
     """`plan._solve` on every device's shard of the starts (x_top0, x_pose0, x_motion0, offsets, warm, cap)."""
-    shard = functools.partial(_solve, levels, options, chunk)
+    shard = functools.partial(_solve, levels, options, chunk, evaluate)
     # check_vma=False: the solver's while-loops start their carries from constants (inf, zeros), which
     # shard_map types as replicated while the loop bodies make them per-device; the shards never
     # communicate, so that check has nothing to protect here.

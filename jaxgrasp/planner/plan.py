@@ -34,8 +34,16 @@ from .memory import check_fits, warn_of_few_memory_maps
 from .options import PlanOptions, Weights, solver_options
 from .precision import reachable_tolerances
 from .result import STATUS_NAMES, PlanResult, feasible
-from .screening import SCREENED_OUT, Screening, motion_capped, solve_screened, top_steps
-from .solve import SolveOutput, cold_lower_start, group_loop, home_pose, lower_warm_start, solve_group
+from .screening import SCREENED_OUT, Screening, at_guesses, motion_capped, solve_screened, top_steps
+from .solve import (
+    SolveOutput,
+    cold_lower_start,
+    evaluate_group,
+    group_loop,
+    home_pose,
+    lower_warm_start,
+    solve_group,
+)
 from .starts import (
     default_batch_loop,
     default_chunk,
@@ -214,7 +222,9 @@ class PlanningProblem:
         # The loop "auto" picks for this group size, named: options that differ only in naming it share a program.
         options = motion_capped(self.static_options, motion_cap)
         loop = group_loop(options.batch_loop, group)
-        static = (self.levels, options.replace(batch_loop=loop), None)  # a group's starts all at once
+        # One start at a time with uncapped trajectories: the one-start program, which the continuation runs too.
+        evaluate = at_guesses(cap, own_program=group > 1 or options != self.static_options)
+        static = (self.levels, options.replace(batch_loop=loop), None, evaluate)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups(start)[0], jnp.bool_(start[4]), cap_arg))
         fix = "solve at most {fitting} starts at a time on this device"
         check_fits(executable, jax.devices()[0], group, fix)
@@ -353,13 +363,15 @@ def replan(previous: PlanResult, scene: Scene | str, options: PlanOptions | None
 
 
 # -- the multi-start solve, compiled by `aot.compiled` ----------------------------------------------------
-def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm, cap):
+def _solve(levels, options, chunk, evaluate, arrays, weights, x_top0, x_pose0, x_motion0, offsets, warm, cap):
     """Cold and warm starts in one program, so a replan reuses the plan's executable; `chunk` starts solved together
     at a time (`starts.map_starts`, `solve.solve_group`).
 
     `warm` (traced, shared by all starts) picks the lower levels' start: the given keyframes and trajectory, or
     (cold) keyframes solved for each grasp guess from `x_pose0`, joined by straight lines plus `offsets`.
-    `cap` (traced) caps the top-level iterations, so a screening round runs the full solve's program.
+    `cap` (traced) caps the top-level iterations, so a screening round runs the full solve's program; with
+    `evaluate` (static; `screening.at_guesses`) the program is a round at the guesses instead
+    (`solve.evaluate_group`, the outputs of a cap of 0) and `cap` goes unused.
     """
 
     def lower_start(x_top, x_pose, x_motion, offset):
@@ -371,6 +383,8 @@ def _solve(levels, options, chunk, arrays, weights, x_top0, x_pose0, x_motion0, 
     def group(starts):
         x_top, x_pose, x_motion, offset = starts
         motion, pose = vmap_starts(lower_start)(x_top, x_pose, x_motion, offset)
+        if evaluate:
+            return evaluate_group(levels, options, arrays, weights, x_top, pose, motion)
         return solve_group(levels, options, arrays, weights, x_top, pose, motion, cap)
 
     return map_starts(group, (x_top0, x_pose0, x_motion0, offsets), chunk)

@@ -37,7 +37,9 @@ class Screening:
     `iterations = 0` ranks the starts by their objective at the start guess, with the levels below solved for
     it: the cheapest screen. A start's first lower-level solve and first top-level iteration, from home and
     straight lines, are over half its solve; this round spends the first of them only (a round stopped by its cap
-    computes no top-level Newton system at its last iterate: the kept starts' continuations do).
+    computes no top-level Newton system at its last iterate: the kept starts' continuations do). Where that round
+    has a program of its own, the program is an evaluation at the guesses, without the top-level loop
+    (`at_guesses`).
     """
 
     iterations: int
@@ -136,6 +138,17 @@ def motion_capped(options: PlanOptions, motion_cap: int | None) -> PlanOptions:
     if motion_cap is None:
         return options
     return options.replace(max_motion_iterations=min(motion_cap, options.max_motion_iterations))
+
+
+def at_guesses(cap: int | None, own_program: bool) -> bool:
+    """Whether a round capped at `cap` top-level iterations runs as an evaluation at the start guesses
+    (`solve.evaluate_group`: the levels below solved for each guess, no top-level loop) rather than as the full
+    solve with its traced cap: where `cap` is 0 and the round compiles a program of its own anyway (`own_program`:
+    its starts vmapped together or sharded over devices, or its trajectories capped). Both give the same outputs;
+    the evaluation runs the lower levels' loops without the top level's bookkeeping, and compiles without its
+    Newton system. Where the round shares the kept starts' program (a CPU's one-start program) it keeps it: a
+    program of its own would cost a compile."""
+    return cap == 0 and own_program
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:

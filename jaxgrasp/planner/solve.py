@@ -179,6 +179,28 @@ def solve_group(
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
 
 
+def evaluate_group(
+    levels: PlannerLevels,
+    options: PlanOptions,
+    arrays: ProblemArrays,
+    weights: Weights,
+    x_top0: jax.Array,
+    x_pose0: jax.Array,
+    x_motion0: jax.Array,
+) -> SolveOutput:
+    """A group of starts (leading axis) at their grasp guesses: the levels below solved for each from its lower
+    warm starts and the top objective there (`MultilevelProblem.evaluate`), with the outputs `solve_group` gives
+    at a cap of 0 top-level iterations. The program holds no top-level loop or Newton system: vmapped starts run
+    the lower levels' loops without the flat loop's bookkeeping, and it compiles in a fraction of the time."""
+    problem = levels.problem(options)
+    params, tols = (arrays, weights), tolerances(weights)
+
+    def one(x_top, x_pose, x_motion):
+        return _output(levels, arrays, weights, problem.evaluate(x_top, (x_motion, x_pose), params, tols))
+
+    return vmap_starts(one)(x_top0, x_pose0, x_motion0)
+
+
 def _output(levels, arrays, weights, sol: Solution) -> SolveOutput:
     x_motion, x_pose, x_top = sol.xs
     with jax.named_scope("plan_diagnostics"):
