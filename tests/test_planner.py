@@ -17,6 +17,7 @@ from jaxgrasp.multilevel import banded_to_dense
 from jaxgrasp.planner import batch, starts, terms
 from jaxgrasp.planner.aot import compiled
 from jaxgrasp.planner.batch import _named_loop
+from jaxgrasp.planner.screening import LOCKSTEP_MOTION_STEPS
 from jaxgrasp.planner.solve import NESTED_GROUP_MAX, group_loop, home_pose
 from jaxgrasp.scene import scene_from_dict
 
@@ -338,7 +339,13 @@ def test_a_screening_rounds_trajectory_cap_and_evaluation_are_compiled_into_its_
     batch._prepare(problem, 0, jax.devices()[:1], 1, start, 8)
     batch._prepare(problem, 0, jax.devices()[:1], 1, start)  # the bench's rounds are sharded: programs of their own
     batch._prepare(problem, None, jax.devices()[:1], 1, start)
-    assert built == [(8, True), (40, False), (40, False), (8, True), (40, True), (40, False)]
+    # Starts vmapped together (chunk None) are evaluated in lockstep: where they would run the flat loop, only with
+    # trajectories capped short; nested loops run in lockstep anyway.
+    flat = PlanningProblem(ur5_scene(), dataclasses.replace(problem.options, batch_loop="flat"))
+    for vmapped, cap in ((flat, LOCKSTEP_MOTION_STEPS), (flat, LOCKSTEP_MOTION_STEPS + 1), (problem, 9)):
+        batch._prepare(vmapped, 0, jax.devices()[:1], None, start, cap)
+    lockstep = [(LOCKSTEP_MOTION_STEPS, True), (LOCKSTEP_MOTION_STEPS + 1, False), (9, True)]
+    assert built == [(8, True), (40, False), (40, False), (8, True), (40, True), (40, False), *lockstep]
 
 
 def test_keyframes_solved_from_home_reach_grasps_all_over_the_block():

@@ -223,7 +223,8 @@ class PlanningProblem:
         options = motion_capped(self.static_options, motion_cap)
         loop = group_loop(options.batch_loop, group)
         # One start at a time with uncapped trajectories: the one-start program, which the continuation runs too.
-        evaluate = at_guesses(cap, own_program=group > 1 or options != self.static_options)
+        own_program = group > 1 or options != self.static_options
+        evaluate = at_guesses(cap, own_program, group > 1 and loop == "flat", options.max_motion_iterations)
         static = (self.levels, options.replace(batch_loop=loop), None, evaluate)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups(start)[0], jnp.bool_(start[4]), cap_arg))
         fix = "solve at most {fitting} starts at a time on this device"

@@ -140,15 +140,23 @@ def motion_capped(options: PlanOptions, motion_cap: int | None) -> PlanOptions:
     return options.replace(max_motion_iterations=min(motion_cap, options.max_motion_iterations))
 
 
-def at_guesses(cap: int | None, own_program: bool) -> bool:
+# The most Newton steps per trajectory at which a round of starts vmapped together is evaluated (`at_guesses`).
+LOCKSTEP_MOTION_STEPS = 8
+
+
+def at_guesses(cap: int | None, own_program: bool, flat_group: bool, motion_steps: int) -> bool:
     """Whether a round capped at `cap` top-level iterations runs as an evaluation at the start guesses
     (`solve.evaluate_group`: the levels below solved for each guess, no top-level loop) rather than as the full
-    solve with its traced cap: where `cap` is 0 and the round compiles a program of its own anyway (`own_program`:
-    its starts vmapped together or sharded over devices, or its trajectories capped). Both give the same outputs;
-    the evaluation runs the lower levels' loops without the top level's bookkeeping, and compiles without its
-    Newton system. Where the round shares the kept starts' program (a CPU's one-start program) it keeps it: a
-    program of its own would cost a compile."""
-    return cap == 0 and own_program
+    solve with its traced cap. Both give the same outputs.
+
+    Only where `cap` is 0 and the round compiles a program of its own anyway (`own_program`): where it shares the
+    kept starts' one-start program (a CPU's), one of its own would cost a compile. Starts vmapped together are
+    evaluated in lockstep, every trajectory's Newton steps for the whole group until the slowest is done, as the
+    nested loop runs them; the flat loop instead narrows its batch as starts finish. On an H100 (1024 starts) the
+    round took 0.086 s evaluated against 0.106 s flat with trajectories capped at 8 steps (`motion_steps`), and
+    0.262 against 0.149 s uncapped (40). So a group that would run the flat loop (`flat_group`: several starts,
+    `solve.group_loop`) is evaluated only with at most `LOCKSTEP_MOTION_STEPS` (benchmarks/RESULTS.md, session 49)."""
+    return cap == 0 and own_program and (not flat_group or motion_steps <= LOCKSTEP_MOTION_STEPS)
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
