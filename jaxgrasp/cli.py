@@ -289,6 +289,7 @@ def _bench(args) -> int:
     _check_ranges(
         ("--starts", min(args.starts), 1, None),
         ("--repeats", args.repeats, 1, None),
+        ("--warmup", args.warmup, 0, None),
         ("--max-iterations", args.max_iterations, 1, MAX_ITERATIONS),
         ("--steps", args.steps, 4, MAX_STEPS),
         ("--seed", args.seed, 0, 2**31 - 1),
@@ -331,6 +332,7 @@ def _bench(args) -> int:
         steps=args.steps,
         max_iterations=args.max_iterations,
         repeats=args.repeats,
+        warmup=args.warmup,
         resume=args.resume,
         chunk="auto" if args.chunk is None else (args.chunk or None),
         line_search_trials=args.line_search_trials,
@@ -423,6 +425,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true", help="skip the batches already complete in OUT/results.jsonl")
     p.add_argument("--max-iterations", type=int, default=None, help="top-level Newton iterations at most")
     p.add_argument("--repeats", type=int, default=1, help="timed solves per batch after compilation (median)")
+    p.add_argument(
+        "--warmup", type=int, default=1, help="untimed solves per batch before the timed ones (a first solve is slower)"
+    )
     p.add_argument(
         "--chunk",
         type=int,

@@ -22,6 +22,7 @@ from jaxgrasp.bench import load_suite, random_task, records, runner
 from jaxgrasp.bench.suite import MAX_ITERATIONS, MAX_OBSTACLES, REACH, SCENES, pad_obstacles
 from jaxgrasp.bench.summary import batch_rows, totals
 from jaxgrasp.cli import main
+from jaxgrasp.errors import JaxgraspError
 from jaxgrasp.planner import PlanningProblem, Weights
 from jaxgrasp.planner.precision import reachable_tolerances
 from jaxgrasp.planner.result import STATUS_NAMES
@@ -99,6 +100,8 @@ def test_results_lines_and_summaries_parse(unsharded):
         assert np.isfinite(line["objective"]) and 0 <= line["iterations"] <= 2
         assert line["time_per_start_s"] == pytest.approx(line["wall_s"] / K)
         assert line["compile_s"] >= 0 and line["ik_max_mm"] >= 0
+        # One untimed solve first (the default warm-up), then the timed one the wall time is.
+        assert line["warmup"] == 1 and line["first_solve_s"] > 0 and line["solve_s_repeats"] == [line["wall_s"]]
         assert line["screen_round_s"] is None and line["screen_round_s_repeats"] is None  # unscreened
     # The second scene reuses the first one's compiled solve (same layout, obstacles padded).
     assert lines[0]["compile_s"] > 0 and lines[-1]["compile_s"] == 0
@@ -119,6 +122,15 @@ def test_results_lines_and_summaries_parse(unsharded):
     slowest = max(rows, key=lambda r: float(r["wall_s"]))
     by_k = summary["totals"]["by_K"][str(K)]
     assert (by_k["slowest_scene"], by_k["max_wall_s"]) == (slowest["scene"], pytest.approx(float(slowest["wall_s"])))
+
+
+def test_bench_settings_refuse_no_timed_solve_and_a_negative_warmup():
+    for change, message in (
+        ({"repeats": 0}, "bench repeats = 0: expected an integer >= 1"),
+        ({"warmup": -1}, "bench warmup = -1: expected an integer >= 0"),
+    ):
+        with pytest.raises(JaxgraspError, match=message):
+            runner.BenchSettings((K,), **change)
 
 
 def test_resume_skips_complete_batches(args, unsharded, monkeypatch):
@@ -162,13 +174,14 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
 
     def dies_in_second_batch(problem, k, **options):
         on_disk.append(len(path.read_text().splitlines()) if path.exists() else 0)
-        if len(on_disk) == 2:
+        if on_disk[-1] == K:
             raise KeyboardInterrupt
         return real(problem, k, **options)
 
     monkeypatch.setattr(runner, "solve_starts", dies_in_second_batch)
     assert main([*args, "--out", str(tmp_path)]) == 130
-    assert on_disk == [0, K] and len(_lines(tmp_path)) == K  # the first batch was on disk before the second
+    # The first batch (its warm-up and its timed solve) was on disk before the second batch's first solve.
+    assert on_disk == [0, 0, K] and len(_lines(tmp_path)) == K
     # A kill while writing the second batch: part of its lines and a cut line. Resuming solves it again.
     reference = _lines(unsharded)
     with path.open("a") as f:
@@ -176,7 +189,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
     solved = []
     monkeypatch.setattr(runner, "solve_starts", lambda problem, k, **o: solved.append(k) or real(problem, k, **o))
     assert main([*args, "--out", str(tmp_path), "--resume"]) == 0
-    assert solved == [K]
+    assert solved == [K, K]  # the second batch alone, warm-up and timed solve
     lines = _lines(tmp_path)
     assert [(line["scene"], line["start"]) for line in lines] == [(r["scene"], r["start"]) for r in reference]
     assert [line["objective"] for line in lines] == [r["objective"] for r in reference]
@@ -186,6 +199,7 @@ def test_killed_run_keeps_finished_batches_and_resume_completes_it(args, unshard
     "args, message",
     [
         (["--starts", "0"], "--starts 0: expected integers >= 1"),
+        (["--warmup", "-1"], "--warmup -1: expected integers >= 0"),
         (["--starts", "x"], "argument --starts: invalid int value: 'x'"),
         (["--steps", "3"], "--steps 3: expected integers from 4 to 1000"),
         (["--line-search-trials", "0"], "--line-search-trials 0: expected integers from 1 to 64"),

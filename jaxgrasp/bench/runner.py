@@ -33,6 +33,9 @@ class BenchSettings:
     steps: int | None = None
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
+    # Untimed solves per batch before the timed ones: a program's first solve takes 2.6 to 10 times the later ones
+    # (benchmarks/RESULTS.md, "The first solve after a compile"), which would otherwise be the reported time.
+    warmup: int = 1
     chunk: int | None | str = "auto"  # starts vmapped together per device (planner.batch.solve_starts)
     # Solver settings that change results; None: the scene's own, or the device's default where it sets none
     # (planner.scene_options).
@@ -49,6 +52,12 @@ class BenchSettings:
     contact_rows: int | None = None  # the motion level's gathered Gauss-Newton rows (PlanOptions.contact_rows)
     screen: Screening | None = None  # screened multi-start (planner.screening); None: every start in full
     resume: bool = False
+
+    def __post_init__(self):
+        for name, least in (("repeats", 1), ("warmup", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise JaxgraspError(f"bench {name} = {value!r}: expected an integer >= {least}")
 
 
 def run_bench(
@@ -108,7 +117,9 @@ def run_bench(
         for s, k in batches
     }
     lines = [line for line in kept if records.batch_key(line) in wanted]
-    settings_out = dict(context, starts=list(settings.starts), steps=settings.steps, repeats=settings.repeats)
+    settings_out = dict(
+        context, starts=list(settings.starts), steps=settings.steps, repeats=settings.repeats, warmup=settings.warmup
+    )
     return write_summary(out, lines, settings_out)
 
 
@@ -142,7 +153,8 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
     def solve():
         return solve_starts(problem, k, devices=devices, chunk=settings.chunk, screen=settings.screen)
 
-    runs = [solve() for _ in range(max(1, settings.repeats))]
+    solves = [solve() for _ in range(settings.warmup + settings.repeats)]
+    first, runs = solves[0], solves[settings.warmup :]
     out = runs[0]
     timings = [run.solve_s for run in runs]
     wall = statistics.median(timings)
@@ -165,7 +177,9 @@ def _batch_lines(problem: PlanningProblem, scene: Scene, k: int, settings: Bench
             x_top=[float(v) for v in out.x_top[i]],
             wall_s=wall,
             time_per_start_s=wall / k,
-            compile_s=out.compile_s,
+            compile_s=first.compile_s,
+            first_solve_s=first.solve_s,
+            warmup=settings.warmup,
             solve_s_repeats=timings,
             screen_round_s=round_s,
             screen_round_s_repeats=None if round_s is None else rounds,
