@@ -33,7 +33,7 @@ class BenchSettings:
     steps: int | None = None
     max_iterations: int | None = None
     repeats: int = 1  # timed solves per batch after compilation (the median is reported)
-    # Untimed solves per batch before the timed ones: a program's first solve takes 2.6 to 10 times the later ones
+    # Untimed solves per batch before the timed ones: a program's first solve takes 2.6 to 11 times the later ones
     # (benchmarks/RESULTS.md, "The first solve after a compile"), which would otherwise be the reported time.
     warmup: int = 1
     chunk: int | None | str = "auto"  # starts vmapped together per device (planner.batch.solve_starts)
