@@ -292,7 +292,7 @@ def test_batched_starts_equal_single_solves_and_a_screened_start_continues_its_o
     # Every start two top-level iterations (or none: ranked at their guesses), then the best one on to the cap
     # (warm): on a CPU both rounds are runs of the one-start program (the cap is a traced argument), so screening
     # compiles nothing either. A round whose trajectories are capped has a program of its own, and at the guesses
-    # that program is an evaluation (`solve.evaluate_group`, no top-level loop); a cap of 30 stops none of these.
+    # that program is an evaluation (`solve_group`'s `at_guesses`, no top-level loop); a cap of 30 stops none of these.
     for screen in (Screening(2, keep=1), Screening(0, keep=1), Screening(0, keep=1, motion_iterations=30)):
         iterations = screen.iterations
         screened = problem.solve(x_top0=guesses, screen=screen)

@@ -35,15 +35,7 @@ from .options import PlanOptions, Weights, solver_options
 from .precision import reachable_tolerances
 from .result import STATUS_NAMES, PlanResult, feasible
 from .screening import SCREENED_OUT, Screening, at_guesses, motion_capped, solve_screened, top_steps
-from .solve import (
-    SolveOutput,
-    cold_lower_start,
-    evaluate_group,
-    group_loop,
-    home_pose,
-    lower_warm_start,
-    solve_group,
-)
+from .solve import SolveOutput, cold_lower_start, group_loop, home_pose, lower_warm_start, solve_group
 from .starts import (
     default_batch_loop,
     default_chunk,
@@ -372,7 +364,7 @@ def _solve(levels, options, chunk, evaluate, arrays, weights, x_top0, x_pose0, x
     (cold) keyframes solved for each grasp guess from `x_pose0`, joined by straight lines plus `offsets`.
     `cap` (traced) caps the top-level iterations, so a screening round runs the full solve's program; with
     `evaluate` (static; `screening.at_guesses`) the program is a round at the guesses instead
-    (`solve.evaluate_group`, the outputs of a cap of 0) and `cap` goes unused.
+    (`solve.solve_group`'s `at_guesses`, the outputs of a cap of 0) and `cap` goes unused.
     """
 
     def lower_start(x_top, x_pose, x_motion, offset):
@@ -384,9 +376,7 @@ def _solve(levels, options, chunk, evaluate, arrays, weights, x_top0, x_pose0, x
     def group(starts):
         x_top, x_pose, x_motion, offset = starts
         motion, pose = vmap_starts(lower_start)(x_top, x_pose, x_motion, offset)
-        if evaluate:
-            return evaluate_group(levels, options, arrays, weights, x_top, pose, motion)
-        return solve_group(levels, options, arrays, weights, x_top, pose, motion, cap)
+        return solve_group(levels, options, arrays, weights, x_top, pose, motion, cap, at_guesses=evaluate)
 
     return map_starts(group, (x_top0, x_pose0, x_motion0, offsets), chunk)
 

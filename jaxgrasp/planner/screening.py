@@ -146,8 +146,8 @@ LOCKSTEP_MOTION_STEPS = 8
 
 def at_guesses(cap: int | None, own_program: bool, flat_group: bool, motion_steps: int) -> bool:
     """Whether a round capped at `cap` top-level iterations runs as an evaluation at the start guesses
-    (`solve.evaluate_group`: the levels below solved for each guess, no top-level loop) rather than as the full
-    solve with its traced cap. Both give the same outputs.
+    (`solve.solve_group`'s `at_guesses`: the levels below solved for each guess, no top-level loop) rather than as
+    the full solve with its traced cap. Both give the same outputs.
 
     Only where `cap` is 0 and the round compiles a program of its own anyway (`own_program`): where it shares the
     kept starts' one-start program (a CPU's), one of its own would cost a compile. Starts vmapped together are

@@ -164,41 +164,31 @@ def solve_group(
     x_pose0: jax.Array,
     x_motion0: jax.Array,
     top_steps: jax.Array | None = None,
+    at_guesses: bool = False,
 ) -> SolveOutput:
     """Solve a group of starts (leading axis) from their lower warm starts, by `group_loop`: "flat"
     (`multilevel.solve_flat`, no start waits on another's inner loops) or "nested" (`vmap` of `solve_core`).
-    The same plans either way; only the time differs. `top_steps` as in `solve_core`."""
+    The same plans either way; only the time differs. `top_steps` as in `solve_core`.
+
+    `at_guesses` (static): the starts at their grasp guesses instead, the levels below solved for each and the top
+    objective there (`MultilevelProblem.evaluate`, vmapped), with the outputs of `top_steps` = 0. The program holds
+    no top-level loop or Newton system: vmapped starts run the lower levels' loops in lockstep, without the flat
+    loop's bookkeeping (`screening.at_guesses` says where that pays)."""
+    problem = levels.problem(options)
+    params, tols = (arrays, weights), tolerances(weights)
+    if at_guesses:
+
+        def evaluated(x_top, x_pose, x_motion):
+            return _output(levels, arrays, weights, problem.evaluate(x_top, (x_motion, x_pose), params, tols))
+
+        return vmap_starts(evaluated)(x_top0, x_pose0, x_motion0)
     if group_loop(options.batch_loop, x_top0.shape[0]) == "nested":
         one = functools.partial(solve_core, levels, options, arrays, weights, top_steps=top_steps)
         return vmap_starts(one)(x_top0, x_pose0, x_motion0)
-    problem = levels.problem(options)
-    params, tols = (arrays, weights), tolerances(weights)
     lowers = (x_motion0, x_pose0)
     quorum, shares = options.system_quorum, (options.system_share, options.lower_share)
     sol = solve_flat(problem, x_top0, lowers, params, tols, quorum, top_steps, *shares, options.gather_widths)
     return jax.vmap(lambda s: _output(levels, arrays, weights, s))(sol)
-
-
-def evaluate_group(
-    levels: PlannerLevels,
-    options: PlanOptions,
-    arrays: ProblemArrays,
-    weights: Weights,
-    x_top0: jax.Array,
-    x_pose0: jax.Array,
-    x_motion0: jax.Array,
-) -> SolveOutput:
-    """A group of starts (leading axis) at their grasp guesses: the levels below solved for each from its lower
-    warm starts and the top objective there (`MultilevelProblem.evaluate`), with the outputs `solve_group` gives
-    at a cap of 0 top-level iterations. The program holds no top-level loop or Newton system: vmapped starts run
-    the lower levels' loops without the flat loop's bookkeeping, and it compiles in a fraction of the time."""
-    problem = levels.problem(options)
-    params, tols = (arrays, weights), tolerances(weights)
-
-    def one(x_top, x_pose, x_motion):
-        return _output(levels, arrays, weights, problem.evaluate(x_top, (x_motion, x_pose), params, tols))
-
-    return vmap_starts(one)(x_top0, x_pose0, x_motion0)
 
 
 def _output(levels, arrays, weights, sol: Solution) -> SolveOutput:
