@@ -175,9 +175,7 @@ def _program(problem: PlanningProblem, cap: int | None, devices, chunk, start, m
     shard = padded // len(devices)
     options = motion_capped(problem.static_options, motion_cap)
     # A round's batch has a shape or a mesh of its own: it shares no program with the kept starts' continuation.
-    group = min(chunk or shard, shard)
-    flat_group = group > 1 and group_loop(options.batch_loop, group) == "flat"
-    evaluate = at_guesses(cap, True, flat_group, options.max_motion_iterations)
+    evaluate = at_guesses(cap, True, options, min(chunk or shard, shard))
     static = (problem.levels, _named_loop(options, shard, chunk), mesh, chunk, evaluate)
     executable, compile_s = compiled(_sharded_solve, static, place(start))
     fix = "pass a smaller --chunk (solve_starts' chunk: starts solved together per device), {fitting} at most"

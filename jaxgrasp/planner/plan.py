@@ -216,7 +216,7 @@ class PlanningProblem:
         loop = group_loop(options.batch_loop, group)
         # One start at a time with uncapped trajectories: the one-start program, which the continuation runs too.
         own_program = group > 1 or options != self.static_options
-        evaluate = at_guesses(cap, own_program, group > 1 and loop == "flat", options.max_motion_iterations)
+        evaluate = at_guesses(cap, own_program, options, group)
         static = (self.levels, options.replace(batch_loop=loop), None, evaluate)  # a group's starts all at once
         executable, compile_s = compiled(_solve, static, (*shared, *groups(start)[0], jnp.bool_(start[4]), cap_arg))
         fix = "solve at most {fitting} starts at a time on this device"

@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import JaxgraspError
 from ..multilevel import History
 from .options import PlanOptions
-from .solve import SolveOutput
+from .solve import SolveOutput, group_loop
 
 # The status of a start dropped after screening (beside multilevel.Status's codes, result.STATUS_NAMES).
 SCREENED_OUT = 5
@@ -144,7 +144,7 @@ def motion_capped(options: PlanOptions, motion_cap: int | None) -> PlanOptions:
 LOCKSTEP_MOTION_STEPS = 8
 
 
-def at_guesses(cap: int | None, own_program: bool, flat_group: bool, motion_steps: int) -> bool:
+def at_guesses(cap: int | None, own_program: bool, options: PlanOptions, group: int) -> bool:
     """Whether a round capped at `cap` top-level iterations runs as an evaluation at the start guesses
     (`solve.solve_group`'s `at_guesses`: the levels below solved for each guess, no top-level loop) rather than as
     the full solve with its traced cap. Both give the same outputs.
@@ -153,10 +153,12 @@ def at_guesses(cap: int | None, own_program: bool, flat_group: bool, motion_step
     kept starts' one-start program (a CPU's), one of its own would cost a compile. Starts vmapped together are
     evaluated in lockstep, every trajectory's Newton steps for the whole group until the slowest is done, as the
     nested loop runs them; the flat loop instead narrows its batch as starts finish. On an H100 (1024 starts) the
-    round took 0.086 s evaluated against 0.106 s flat with trajectories capped at 8 steps (`motion_steps`), and
-    0.262 against 0.149 s uncapped (40). So a group that would run the flat loop (`flat_group`: several starts,
-    `solve.group_loop`) is evaluated only with at most `LOCKSTEP_MOTION_STEPS` (benchmarks/RESULTS.md, session 49)."""
-    return cap == 0 and own_program and (not flat_group or motion_steps <= LOCKSTEP_MOTION_STEPS)
+    round took 0.086 s evaluated against 0.106 s flat with trajectories capped at 8 steps (the round's `options`),
+    and 0.262 against 0.149 s uncapped (40). So a `group` of several starts that would run the flat loop
+    (`solve.group_loop`) is evaluated only with at most `LOCKSTEP_MOTION_STEPS` (benchmarks/RESULTS.md, session 49)."""
+    flat_group = group > 1 and group_loop(options.batch_loop, group) == "flat"
+    short = options.max_motion_iterations <= LOCKSTEP_MOTION_STEPS
+    return cap == 0 and own_program and (not flat_group or short)
 
 
 def top_steps(options: PlanOptions, cap: int | None) -> jax.Array:
